@@ -1,9 +1,11 @@
-//! A whole maximum-likelihood estimate of one 45 s jump at 100 Hz (12 parameters, default
-//! settings: `pem` cost, forward-difference sensitivities), from the initial guess to the
-//! Cramér-Rao bounds.
+//! A whole maximum-likelihood estimate of one 45 s jump at 100 Hz (12 parameters, `pem` cost),
+//! from the initial guess to the Cramér-Rao bounds and the achievable σ, with the default exact
+//! sensitivities and with forward differences.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use telemark_estimator::estimate::{self, HillGeometry, Phases, Recording, Settings};
+use telemark_estimator::estimate::{
+    self, HillGeometry, Phases, Recording, Sensitivities, Settings,
+};
 use telemark_estimator::sim::{self, JumpConfig, Side};
 use telemark_models::SkiEuler;
 
@@ -18,15 +20,26 @@ fn whole_estimate(c: &mut Criterion) {
         alpha: config.hill.alpha,
     };
     let constants = estimate::simulated_constants(&jump);
-    let settings = Settings::default();
     let mut group = c.benchmark_group("estimate");
     group.sample_size(10);
-    group.bench_function("45 s jump, pem, fd-forward", |b| {
-        b.iter(|| {
-            estimate::estimate(&SkiEuler, &recording, &phases, &hill, &constants, &settings)
-                .expect("estimate runs")
-        })
-    });
+    for (name, sensitivities) in [
+        ("45 s jump, pem, analytic", Sensitivities::Analytic),
+        (
+            "45 s jump, pem, fd-forward",
+            Sensitivities::FdForward { rel_step: 1e-6 },
+        ),
+    ] {
+        let settings = Settings {
+            sensitivities,
+            ..Settings::default()
+        };
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                estimate::estimate(&SkiEuler, &recording, &phases, &hill, &constants, &settings)
+                    .expect("estimate runs")
+            })
+        });
+    }
     group.finish();
 }
 

@@ -65,8 +65,8 @@ enum Command {
         /// Cost: pem (exact likelihood, default), fem (filter error method), paper (Eqs. 10-11).
         #[arg(long, default_value = "pem", value_parser = ["paper", "fem", "pem"])]
         cost: String,
-        /// Output sensitivities: fd-forward (default) or fd-central; analytic is issue #4.
-        #[arg(long, default_value = "fd-forward", value_parser = ["fd-forward", "fd-central", "analytic"])]
+        /// Output sensitivities: analytic (exact, default), fd-forward or fd-central.
+        #[arg(long, default_value = "analytic", value_parser = ["analytic", "fd-forward", "fd-central"])]
         sensitivities: String,
         /// Bound override NAME=LO:HI in params.json names and units (deg for roll0, pitch0,
         /// yaw0); repeat or separate by commas; LO = HI fixes the parameter.

@@ -151,7 +151,7 @@ fn estimate_writes_the_contract_files_close_to_the_truth() {
     }
     assert_eq!(v["converged"], true);
     assert_eq!(v["cost_mode"], "pem");
-    assert_eq!(v["sensitivities"], "fd-forward");
+    assert_eq!(v["sensitivities"], "analytic");
     let truth = load_true_parameters(&dir.path().join("a01-j01-left.truth.json")).expect("truth");
     let params = v["parameters"].as_array().expect("a list");
     assert_eq!(params.len(), 12);
@@ -327,14 +327,36 @@ fn missing_recording_is_named() {
     assert!(err.contains("nope.csv: no such file"), "{err}");
 }
 
+/// The default exact sensitivities and central differences reach the same estimate.
 #[test]
-fn analytic_sensitivities_are_refused_until_issue_4() {
-    let err = fails(|a| a.extend(["--sensitivities".into(), "analytic".into()]));
-    assert!(err.contains("issue #4"), "{err}");
-    assert!(
-        err.contains("fd-forward") && err.contains("fd-central"),
-        "{err}"
-    );
+fn analytic_and_central_difference_sensitivities_agree() {
+    let (dir, camp) = small_camp();
+    let mut values = Vec::new();
+    for (name, extra) in [("analytic", None), ("fd-central", Some("fd-central"))] {
+        let out = dir.path().join(name);
+        let mut args = estimate_args(&camp, "a01-j01-left", &out);
+        if let Some(e) = extra {
+            args.extend(["--sensitivities".into(), e.into()]);
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("params.json")).expect("params.json"),
+        )
+        .expect("JSON");
+        assert_eq!(v["sensitivities"], name);
+        values.push(v);
+    }
+    let (a, c) = (&values[0]["parameters"], &values[1]["parameters"]);
+    for (pa, pc) in a.as_array().unwrap().iter().zip(c.as_array().unwrap()) {
+        let (va, vc) = (pa["value"].as_f64().unwrap(), pc["value"].as_f64().unwrap());
+        let sigma = pc["std"].as_f64().unwrap();
+        assert!(
+            (va - vc).abs() <= 1e-4 * sigma,
+            "{}: analytic {va} vs fd-central {vc} (σ {sigma})",
+            pa["name"]
+        );
+    }
 }
 
 /// `phases` detects what the phases file of a simulated recording says, and `estimate` without

@@ -36,8 +36,9 @@
 //! table (both observing all six outputs) form one phase.
 //!
 //! # Sensitivities
-//! [`Sensitivities`]: finite differences re-running the smoother with perturbed θ, behind one
-//! internal interface (`sensitivity::Engine`) that exact analytic sensitivities can implement.
+//! [`Sensitivities`]: exact ones from the tangent-linear smoother (the default), or finite
+//! differences re-running the smoother with perturbed θ, behind one internal interface
+//! (`sensitivity::Engine`) that hands them to the costs sample by sample.
 
 mod measure;
 mod objective;
@@ -55,6 +56,39 @@ use crate::smoother::{Measurements, Noise, SmootherError};
 
 pub use measure::{build_measurements, prepare};
 pub(crate) use objective::MlObjective;
+
+/// The cost of a prepared [`Setup`] in one [`CostMode`], with its gradient and information from
+/// one [`Sensitivities`] scheme: exactly what [`run`]'s optimiser evaluates, for benchmarks,
+/// profiling and exploring the cost surface.
+pub struct CostFunction<'a, M: ?Sized>(MlObjective<'a, M>);
+
+impl<'a, M: Model + ?Sized> CostFunction<'a, M> {
+    pub fn new(
+        model: &'a M,
+        setup: &'a Setup,
+        mode: CostMode,
+        sensitivities: Sensitivities,
+    ) -> Self {
+        Self(MlObjective::new(model, setup, mode, sensitivities))
+    }
+
+    /// Re-estimates the per-phase covariances `R_i` at θ (`paper`, `fem`; Eq. 11) and keeps
+    /// them fixed until the next call. `false` if the smoother failed or some `R_i` is singular;
+    /// `pem` needs no relaxation and returns `false`.
+    pub fn relax(&mut self, theta: &[f64]) -> bool {
+        use lm::Objective;
+        let Ok(relaxed) = self.0.relax(theta);
+        relaxed && self.0.is_relaxed()
+    }
+
+    /// Cost at θ, with the gradient and information if `derivatives`. Results at the last θ are
+    /// reused, as in the optimiser; a failing smoother gives a non-finite cost.
+    pub fn evaluate(&mut self, theta: &[f64], derivatives: bool) -> lm::Evaluation {
+        use lm::Objective;
+        let Ok(e) = self.0.evaluate(theta, derivatives);
+        e
+    }
+}
 
 /// Hill geometry from the hill certificate, rad.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -223,6 +257,9 @@ impl CostMode {
 /// the half-width of its bounds (1 if unbounded).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sensitivities {
+    /// Exact: the tangent-linear smoother propagates all parameters' derivatives together in
+    /// one pass (issue #4).
+    Analytic,
     /// One extra smoother run per parameter.
     FdForward { rel_step: f64 },
     /// Two extra smoother runs per parameter, second-order accurate.
@@ -230,11 +267,11 @@ pub enum Sensitivities {
 }
 
 impl Default for Sensitivities {
-    /// Forward differences: half the smoother runs of central ones, and on simulated paper-like
-    /// jumps the estimates agree with central differences' to 1e-6 σ and the σ to 1e-6 relative
-    /// (test `sensitivity_schemes`).
+    /// Exact, and the cheapest: on a 45 s jump one Levenberg-Marquardt iteration costs about 5.3
+    /// smoother passes with `Analytic`, 13.6 with `FdForward` and 25 with `FdCentral`
+    /// (instruction counts; `cargo bench --bench sensitivities` for times).
     fn default() -> Self {
-        Sensitivities::FdForward { rel_step: 1e-6 }
+        Sensitivities::Analytic
     }
 }
 

@@ -55,6 +55,7 @@
 //! dimensions do not allocate at all, and no run allocates inside its per-sample loops.
 
 pub(crate) mod linalg;
+pub(crate) mod tangent;
 #[cfg(test)]
 mod tests;
 
@@ -281,6 +282,11 @@ impl Estimate {
     /// `x_{k|k}`, `nx`.
     pub fn x_filtered(&self, k: usize) -> &[f64] {
         block(&self.x_filt, k, self.nx)
+    }
+
+    /// Cholesky factor `L` of `P_{k|k-1}` (lower, row-major), `k ≥ 1`.
+    pub(crate) fn p_predicted_cholesky(&self, k: usize) -> &[f64] {
+        block(&self.p_pred_chol, k, self.nx * self.nx)
     }
 
     /// `P_{k|k}`, `nx × nx`.

@@ -75,25 +75,23 @@ pub fn parse_cost(s: &str) -> Result<CostMode> {
     }
 }
 
-/// `fd-forward` or `fd-central`; `analytic` is refused until issue #4 lands.
+/// `analytic`, `fd-forward` or `fd-central`.
 pub fn parse_sensitivities(s: &str) -> Result<Sensitivities> {
     match s {
+        "analytic" => Ok(Sensitivities::Analytic),
         "fd-forward" => Ok(Sensitivities::FdForward {
             rel_step: FD_FORWARD_STEP,
         }),
         "fd-central" => Ok(Sensitivities::FdCentral {
             rel_step: FD_CENTRAL_STEP,
         }),
-        "analytic" => bail!(
-            "--sensitivities analytic: exact analytic sensitivities are issue #4 and not built yet; \
-             use fd-forward (the default) or fd-central"
-        ),
-        _ => bail!("unknown sensitivities `{s}`; expected fd-forward or fd-central"),
+        _ => bail!("unknown sensitivities `{s}`; expected analytic, fd-forward or fd-central"),
     }
 }
 
 fn sensitivities_name(s: Sensitivities) -> &'static str {
     match s {
+        Sensitivities::Analytic => "analytic",
         Sensitivities::FdForward { .. } => "fd-forward",
         Sensitivities::FdCentral { .. } => "fd-central",
     }

@@ -18,35 +18,30 @@ use std::convert::Infallible;
 use telemark_models::Model;
 
 use super::sensitivity::{
-    Context, Engine, FiniteDifference, ResidualKind, Sens, Snapshot, observed,
+    Analytic, Context, Engine, FiniteDifference, ResidualKind, Snapshot, Visit, observed,
 };
 use super::{CostMode, EstimateError, Sensitivities, Setup};
 use crate::lm::{Evaluation, Objective};
-use crate::smoother::Smoother;
 use crate::smoother::linalg::cholesky;
+use crate::smoother::{Estimate, Smoother, SmootherError};
 
-/// `b ← L⁻¹ b` for the columns of the row-major `m × cols` matrix `b`.
+/// `b ← L⁻¹ b` for the columns of the row-major `m × cols` matrix `b` (row operations, so the
+/// inner loops run along contiguous rows).
 fn solve_lower(l: &[f64], m: usize, b: &mut [f64], cols: usize) {
     for i in 0..m {
-        for c in 0..cols {
-            let mut s = b[i * cols + c];
-            for k in 0..i {
-                s -= l[i * m + k] * b[k * cols + c];
+        let (done, rest) = b.split_at_mut(i * cols);
+        let bi = &mut rest[..cols];
+        for (j, bj) in done.chunks_exact(cols).enumerate() {
+            let lij = l[i * m + j];
+            if lij != 0.0 {
+                for (x, y) in bi.iter_mut().zip(bj) {
+                    *x -= lij * y;
+                }
             }
-            b[i * cols + c] = s / l[i * m + i];
         }
-    }
-}
-
-/// `b ← L⁻ᵀ b` for the columns of the row-major `m × cols` matrix `b`.
-fn solve_upper_t(l: &[f64], m: usize, b: &mut [f64], cols: usize) {
-    for i in (0..m).rev() {
-        for c in 0..cols {
-            let mut s = b[i * cols + c];
-            for k in i + 1..m {
-                s -= l[k * m + i] * b[k * cols + c];
-            }
-            b[i * cols + c] = s / l[i * m + i];
+        let inv = 1.0 / l[i * m + i];
+        for x in bi.iter_mut() {
+            *x *= inv;
         }
     }
 }
@@ -69,18 +64,25 @@ pub(crate) struct MlObjective<'a, M: ?Sized> {
     /// Group of each sample (`usize::MAX` if nothing is observed).
     group_of: Vec<usize>,
     smoother: Smoother,
+    /// The θ of the smoother's last successful run.
+    smoother_theta: Option<Vec<f64>>,
     base: Snapshot,
     base_theta: Option<Vec<f64>>,
     engine: Box<dyn Engine<M> + 'a>,
-    sens: Sens,
-    sens_theta: Option<Vec<f64>>,
+    /// Gradient and information at a θ, kept for repeated requests at the same θ.
+    derivatives: Option<(Vec<f64>, Vec<f64>, Vec<f64>)>,
     /// `R_i` valid (after a successful relaxation).
     relaxed: bool,
-    // Scratch.
+    scratch: Scratch,
+}
+
+/// Per-sample scratch of the gradient and information accumulation.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
     e: Vec<f64>,
     jw: Vec<f64>,
     chol_s: Vec<f64>,
-    xmat: Vec<f64>,
+    ds: Vec<f64>,
 }
 
 /// The sensitivity engine of a setting.
@@ -88,6 +90,7 @@ pub(crate) fn engine<'a, M: Model + ?Sized>(s: Sensitivities) -> Box<dyn Engine<
     match s {
         Sensitivities::FdForward { rel_step } => Box::new(FiniteDifference::new(false, rel_step)),
         Sensitivities::FdCentral { rel_step } => Box::new(FiniteDifference::new(true, rel_step)),
+        Sensitivities::Analytic => Box::new(Analytic::default()),
     }
 }
 
@@ -150,17 +153,29 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             groups,
             group_of,
             smoother: Smoother::new(),
+            smoother_theta: None,
             base: Snapshot::default(),
             base_theta: None,
             engine: engine(sens),
-            sens: Sens::default(),
-            sens_theta: None,
+            derivatives: None,
             relaxed: false,
-            e: vec![0.0; ny],
-            jw: vec![0.0; ny * nt],
-            chol_s: vec![0.0; ny * ny],
-            xmat: vec![0.0; nt * ny * ny],
+            scratch: Scratch {
+                e: vec![0.0; ny],
+                jw: vec![0.0; ny * nt],
+                chol_s: vec![0.0; ny * ny],
+                ds: vec![0.0; ny * ny * nt],
+            },
         }
+    }
+
+    /// Runs the smoother at θ unless its last run was at θ.
+    fn run_at(&mut self, theta: &[f64]) -> Result<&Estimate, SmootherError> {
+        if self.smoother_theta.as_deref() != Some(theta) {
+            self.smoother_theta = None;
+            self.ctx.run(&mut self.smoother, theta)?;
+            self.smoother_theta = Some(theta.to_vec());
+        }
+        Ok(self.smoother.estimate())
     }
 
     /// Runs the base smoother at θ unless its snapshot is already at θ. `false` if it failed.
@@ -169,47 +184,97 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             return true;
         }
         self.base_theta = None;
-        match self.ctx.run(&mut self.smoother, theta) {
-            Ok(est) => {
-                self.base.fill(&self.ctx, est);
-                self.base_theta = Some(theta.to_vec());
-                true
-            }
-            Err(_) => false,
-        }
-    }
-
-    /// Sensitivities at θ (computed unless already at θ). `false` if a run failed.
-    fn ensure_sens(&mut self, theta: &[f64]) -> bool {
-        if self.sens_theta.as_deref() == Some(theta) {
-            return true;
-        }
-        if !self.ensure_base(theta) {
+        if self.run_at(theta).is_err() {
             return false;
         }
-        self.sens_theta = None;
-        let (n, nx, ny, nt) = (
-            self.ctx.n(),
-            self.ctx.setup.nx,
-            self.ctx.ny(),
-            self.ctx.n_theta(),
-        );
-        self.sens.resize(nt, n, nx, ny, self.ctx.with_cov);
-        match self
-            .engine
-            .compute(&self.ctx, theta, &self.base, &mut self.sens)
-        {
-            Ok(()) => {
-                self.sens_theta = Some(theta.to_vec());
-                true
-            }
-            Err(_) => false,
+        self.base.fill(&self.ctx, self.smoother.estimate());
+        self.base_theta = Some(theta.to_vec());
+        true
+    }
+
+    /// Visits the sensitivities at θ (base snapshot and smoother run at θ first).
+    fn visit_sensitivities(
+        &mut self,
+        theta: &[f64],
+        states: bool,
+        visit: &mut dyn Visit,
+    ) -> Result<(), SmootherError> {
+        if !self.ensure_base(theta) {
+            self.run_at(theta)?;
         }
+        // The snapshot may be cached from an earlier run at θ; the engine needs the run itself.
+        self.run_at(theta)?;
+        self.engine.compute(
+            &self.ctx,
+            theta,
+            &self.base,
+            self.smoother.estimate(),
+            states,
+            visit,
+        )
+    }
+
+    /// Gradient and information at θ (computed unless already at θ); `None` if a run failed.
+    fn derivatives_at(&mut self, theta: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
+        if let Some((at, g, h)) = &self.derivatives
+            && at == theta
+        {
+            return Some((g.clone(), h.clone()));
+        }
+        self.derivatives = None;
+        if !self.ensure_base(theta) || self.run_at(theta).is_err() {
+            return None;
+        }
+        let nt = self.ctx.n_theta();
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let base = std::mem::take(&mut self.base);
+        let mut acc = CostDerivatives {
+            pem: self.mode == CostMode::Pem,
+            groups: &self.groups,
+            group_of: &self.group_of,
+            base: &base,
+            ny: self.ctx.ny(),
+            nt,
+            grad: vec![0.0; nt],
+            info: vec![0.0; nt * nt],
+            failed: false,
+            scratch: &mut scratch,
+        };
+        let ok = self
+            .engine
+            .compute(
+                &self.ctx,
+                theta,
+                &base,
+                self.smoother.estimate(),
+                false,
+                &mut acc,
+            )
+            .is_ok()
+            && !acc.failed;
+        let (grad, mut info) = (acc.grad, acc.info);
+        self.scratch = scratch;
+        self.base = base;
+        if !ok {
+            return None;
+        }
+        for i in 0..nt {
+            for j in 0..i {
+                info[j * nt + i] = info[i * nt + j];
+            }
+        }
+        self.derivatives = Some((theta.to_vec(), grad.clone(), info.clone()));
+        Some((grad, info))
+    }
+
+    /// Whether `R_i` are valid (after a successful relaxation).
+    pub fn is_relaxed(&self) -> bool {
+        self.relaxed
     }
 
     /// The smoother's error at θ, if it fails there.
     pub fn check_at(&mut self, theta: &[f64]) -> Result<(), EstimateError> {
-        self.ctx.run(&mut self.smoother, theta)?;
+        self.run_at(theta)?;
         Ok(())
     }
 
@@ -217,6 +282,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
     /// singular.
     fn relax_at(&mut self, theta: &[f64]) -> bool {
         self.relaxed = false;
+        self.derivatives = None;
         if !self.ensure_base(theta) {
             return false;
         }
@@ -280,7 +346,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
                     }
                     let grp = &self.groups[g];
                     let m = grp.m;
-                    let e = &mut self.e[..m];
+                    let e = &mut self.scratch.e[..m];
                     e.copy_from_slice(&self.base.res[k * ny..k * ny + m]);
                     solve_lower(&grp.chol, m, e, 1);
                     cost += 0.5 * e.iter().map(|v| v * v).sum::<f64>();
@@ -288,103 +354,6 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
                 cost
             }
         }
-    }
-
-    /// Gradient and information at the base snapshot, from the sensitivities.
-    fn derivatives(&mut self) -> (Vec<f64>, Vec<f64>) {
-        let nt = self.ctx.n_theta();
-        let n = self.ctx.n();
-        let ny = self.ctx.ny();
-        let mut grad = vec![0.0; nt];
-        let mut info = vec![0.0; nt * nt];
-        let block = n * ny;
-        let cblock = n * ny * ny;
-        for k in 0..n {
-            let g = self.group_of[k];
-            if g == usize::MAX {
-                continue;
-            }
-            let m = self.groups[g].m;
-            // The weight's Cholesky factor: R_i or S_k.
-            let l: &[f64] = if self.mode == CostMode::Pem {
-                let ls = &mut self.chol_s[..m * m];
-                ls.copy_from_slice(&self.base.cov[k * ny * ny..k * ny * ny + m * m]);
-                if cholesky(ls, m).is_none() {
-                    return (vec![f64::NAN; nt], vec![f64::NAN; nt * nt]);
-                }
-                ls
-            } else {
-                &self.groups[g].chol
-            };
-            let e = &mut self.e[..m];
-            e.copy_from_slice(&self.base.res[k * ny..k * ny + m]);
-            solve_lower(l, m, e, 1);
-            // Whitened sensitivities jw = L⁻¹ J (m × nt).
-            let jw = &mut self.jw[..m * nt];
-            for i in 0..nt {
-                let d = &self.sens.dres[i * block + k * ny..i * block + k * ny + m];
-                for r in 0..m {
-                    jw[r * nt + i] = d[r];
-                }
-            }
-            solve_lower(l, m, jw, nt);
-            for i in 0..nt {
-                let mut s = 0.0;
-                for r in 0..m {
-                    s += jw[r * nt + i] * e[r];
-                }
-                grad[i] += s;
-                for j in 0..=i {
-                    let mut s = 0.0;
-                    for r in 0..m {
-                        s += jw[r * nt + i] * jw[r * nt + j];
-                    }
-                    info[i * nt + j] += s;
-                }
-            }
-            if self.mode == CostMode::Pem {
-                // a = S⁻¹ ν
-                solve_upper_t(l, m, e, 1);
-                let mm = m * m;
-                for (i, gi) in grad.iter_mut().enumerate() {
-                    let ds =
-                        &self.sens.dcov[i * cblock + k * ny * ny..i * cblock + k * ny * ny + mm];
-                    // −½ aᵀ ∂S a
-                    let mut q = 0.0;
-                    for a in 0..m {
-                        for b in 0..m {
-                            q += e[a] * ds[a * m + b] * e[b];
-                        }
-                    }
-                    // X_i = S⁻¹ ∂S_i
-                    let x = &mut self.xmat[i * mm..(i + 1) * mm];
-                    x.copy_from_slice(ds);
-                    solve_lower(l, m, x, m);
-                    solve_upper_t(l, m, x, m);
-                    let tr: f64 = (0..m).map(|a| x[a * m + a]).sum();
-                    *gi += -0.5 * q + 0.5 * tr;
-                }
-                for i in 0..nt {
-                    let xi = &self.xmat[i * mm..(i + 1) * mm];
-                    for j in 0..=i {
-                        let xj = &self.xmat[j * mm..(j + 1) * mm];
-                        let mut t = 0.0;
-                        for a in 0..m {
-                            for b in 0..m {
-                                t += xi[a * m + b] * xj[b * m + a];
-                            }
-                        }
-                        info[i * nt + j] += 0.5 * t;
-                    }
-                }
-            }
-        }
-        for i in 0..nt {
-            for j in 0..i {
-                info[j * nt + i] = info[i * nt + j];
-            }
-        }
-        (grad, info)
     }
 
     /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each.
@@ -397,33 +366,29 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         let nt = self.ctx.n_theta();
         let n = self.ctx.n();
         let nx = self.ctx.setup.nx;
-        let have_sens = self.ensure_sens(theta);
-        let est = self.ctx.run(&mut self.smoother, theta)?;
+        let mut spread = Spread {
+            cov,
+            nt,
+            nx,
+            extra: vec![0.0; n * nx],
+        };
+        let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
+        let est = self.run_at(theta)?;
         let mut states = vec![0.0; n * nx];
         let mut std = vec![0.0; n * nx];
         let mut ach = vec![0.0; n * nx];
-        let block = n * nx;
         for k in 0..n {
             states[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
             let ps = est.p_smoothed(k);
             for s in 0..nx {
                 let var = ps[s * nx + s].max(0.0);
                 std[k * nx + s] = var.sqrt();
-                let mut extra = 0.0;
-                if have_sens {
-                    for i in 0..nt {
-                        let ji = self.sens.dxs[i * block + k * nx + s];
-                        if ji == 0.0 {
-                            continue;
-                        }
-                        for j in 0..nt {
-                            extra += ji * cov[i * nt + j] * self.sens.dxs[j * block + k * nx + s];
-                        }
-                    }
+                let extra = if have_sens {
+                    spread.extra[k * nx + s].max(0.0)
                 } else {
-                    extra = f64::NAN;
-                }
-                ach[k * nx + s] = (var + extra.max(0.0)).sqrt();
+                    f64::NAN
+                };
+                ach[k * nx + s] = (var + extra).sqrt();
             }
         }
         Ok((states, std, ach))
@@ -438,16 +403,190 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         }
     }
 
-    /// `∂x^s/∂θ` of the last derivative evaluation, `nθ × (N × nx)`; for tests.
+    /// Every sensitivity at θ, for tests: `∂r_k/∂θ` (`N × ny × nθ`, the first `m_k` rows),
+    /// `∂S_k/∂θ` (`N × ny² × nθ`, the first `m_k²` entries) and `∂x^s_k/∂θ` (`N × nx × nθ`).
     #[cfg(test)]
-    pub fn state_sensitivities(&self) -> &[f64] {
-        &self.sens.dxs
+    pub fn sensitivities(&mut self, theta: &[f64]) -> Collected {
+        let (n, ny, nx, nt) = (
+            self.ctx.n(),
+            self.ctx.ny(),
+            self.ctx.setup.nx,
+            self.ctx.n_theta(),
+        );
+        let mut c = Collected {
+            ny,
+            nx,
+            nt,
+            base: Snapshot::default(),
+            observed: Vec::new(),
+            dres: vec![0.0; n * ny * nt],
+            dcov: vec![0.0; n * ny * ny * nt],
+            dxs: vec![0.0; n * nx * nt],
+        };
+        self.visit_sensitivities(theta, true, &mut c)
+            .expect("smoother runs at θ");
+        c.base = self.base.clone();
+        c.observed = (0..n)
+            .map(|k| self.ctx.setup.measurements.mask(k).count_ones() as usize)
+            .collect();
+        c
     }
 
     /// Relaxes `R_i` at θ (paper, fem); for tests.
     #[cfg(test)]
     pub fn relax_now(&mut self, theta: &[f64]) -> bool {
         self.relax_at(theta)
+    }
+}
+
+/// `h += α v vᵀ` on the lower triangle of the `n × n` row-major `h` (`n = v.len()`).
+fn add_outer(h: &mut [f64], v: &[f64], alpha: f64) {
+    let n = v.len();
+    for (i, vi) in v.iter().enumerate() {
+        let s = alpha * vi;
+        if s == 0.0 {
+            continue;
+        }
+        for (hij, vj) in h[i * n..i * n + i + 1].iter_mut().zip(v) {
+            *hij += s * vj;
+        }
+    }
+}
+
+/// Accumulates the gradient and the information of the cost (see the module docs) sample by
+/// sample, so that no sensitivity array over all samples is needed.
+struct CostDerivatives<'g> {
+    pem: bool,
+    groups: &'g [Group],
+    group_of: &'g [usize],
+    base: &'g Snapshot,
+    ny: usize,
+    nt: usize,
+    grad: Vec<f64>,
+    /// Lower triangle.
+    info: Vec<f64>,
+    /// Some `S_k` was not positive definite.
+    failed: bool,
+    scratch: &'g mut Scratch,
+}
+
+impl Visit for CostDerivatives<'_> {
+    fn residual(&mut self, k: usize, dres: &[f64], dcov: &[f64]) {
+        let g = self.group_of[k];
+        if g == usize::MAX || self.failed {
+            return;
+        }
+        let (ny, nt) = (self.ny, self.nt);
+        let m = self.groups[g].m;
+        let Scratch { e, jw, chol_s, ds } = &mut *self.scratch;
+        // The weight's Cholesky factor: R_i or S_k.
+        let l: &[f64] = if self.pem {
+            let ls = &mut chol_s[..m * m];
+            ls.copy_from_slice(&self.base.cov[k * ny * ny..k * ny * ny + m * m]);
+            if cholesky(ls, m).is_none() {
+                self.failed = true;
+                return;
+            }
+            ls
+        } else {
+            &self.groups[g].chol
+        };
+        let e = &mut e[..m];
+        e.copy_from_slice(&self.base.res[k * ny..k * ny + m]);
+        solve_lower(l, m, e, 1);
+        // Whitened sensitivities jw = L⁻¹ J (m × nt): ∇ += jwᵀ e, H += jwᵀ jw.
+        let jw = &mut jw[..m * nt];
+        jw.copy_from_slice(dres);
+        solve_lower(l, m, jw, nt);
+        for r in 0..m {
+            let row = &jw[r * nt..(r + 1) * nt];
+            add_outer(&mut self.info, row, 1.0);
+            for (g, v) in self.grad.iter_mut().zip(row) {
+                *g += v * e[r];
+            }
+        }
+        if self.pem {
+            // Whitened Ŝ_i = L⁻¹ ∂S_i L⁻ᵀ of all directions at once (dcov is m × m × nt):
+            // ∂_i J += ½ tr Ŝ_i − ½ eᵀ Ŝ_i e and H_ij += ½ tr(Ŝ_i Ŝ_j) = ½ Σ_rs Ŝ_i,rs Ŝ_j,rs.
+            let w = &mut ds[..m * m * nt];
+            w.copy_from_slice(dcov);
+            solve_lower(l, m, w, m * nt);
+            for r in 0..m {
+                solve_lower(l, m, &mut w[r * m * nt..(r + 1) * m * nt], nt);
+            }
+            for r in 0..m {
+                for c in 0..=r {
+                    let row = &w[(r * m + c) * nt..(r * m + c + 1) * nt];
+                    // Ŝ is symmetric: the (c, r) entry adds the same product.
+                    let weight = if c == r { 0.5 } else { 1.0 };
+                    add_outer(&mut self.info, row, weight);
+                    let q = e[r] * e[c] * 2.0 * weight;
+                    let t = if c == r { 1.0 } else { 0.0 };
+                    for (g, v) in self.grad.iter_mut().zip(row) {
+                        *g += 0.5 * (t - q) * v;
+                    }
+                }
+            }
+        }
+    }
+
+    fn state(&mut self, _k: usize, _dxs: &[f64]) {}
+}
+
+/// `diag(J_k C J_kᵀ)` of the smoothed states: the spread the parameters' covariance `C` adds.
+struct Spread<'c> {
+    cov: &'c [f64],
+    nt: usize,
+    nx: usize,
+    /// `N × nx`.
+    extra: Vec<f64>,
+}
+
+impl Visit for Spread<'_> {
+    fn residual(&mut self, _k: usize, _dres: &[f64], _dcov: &[f64]) {}
+
+    fn state(&mut self, k: usize, dxs: &[f64]) {
+        let nt = self.nt;
+        for s in 0..self.nx {
+            let j = &dxs[s * nt..(s + 1) * nt];
+            let mut v = 0.0;
+            for (a, ja) in j.iter().enumerate() {
+                if *ja != 0.0 {
+                    v += ja * (0..nt).map(|b| self.cov[a * nt + b] * j[b]).sum::<f64>();
+                }
+            }
+            self.extra[k * self.nx + s] = v;
+        }
+    }
+}
+
+/// Every sensitivity of one θ, sample-major with the direction innermost (tests).
+#[cfg(test)]
+pub(crate) struct Collected {
+    pub ny: usize,
+    pub nx: usize,
+    pub nt: usize,
+    /// The quantities themselves: entry `i` of an array above is `∂/∂θ_(i % nt)` of entry
+    /// `i / nt` of the matching array here.
+    pub base: Snapshot,
+    /// `m_k` of every sample.
+    pub observed: Vec<usize>,
+    pub dres: Vec<f64>,
+    pub dcov: Vec<f64>,
+    pub dxs: Vec<f64>,
+}
+
+#[cfg(test)]
+impl Visit for Collected {
+    fn residual(&mut self, k: usize, dres: &[f64], dcov: &[f64]) {
+        let (ny, nt) = (self.ny, self.nt);
+        self.dres[k * ny * nt..k * ny * nt + dres.len()].copy_from_slice(dres);
+        self.dcov[k * ny * ny * nt..k * ny * ny * nt + dcov.len()].copy_from_slice(dcov);
+    }
+
+    fn state(&mut self, k: usize, dxs: &[f64]) {
+        let b = self.nx * self.nt;
+        self.dxs[k * b..(k + 1) * b].copy_from_slice(dxs);
     }
 }
 
@@ -475,15 +614,9 @@ impl<M: Model + ?Sized> Objective for MlObjective<'_, M> {
         if !derivatives {
             return Ok(Evaluation::cost_only(cost));
         }
-        if !self.ensure_sens(theta) {
-            return Ok(Evaluation::with_derivatives(
-                cost,
-                vec![f64::NAN; nt],
-                vec![f64::NAN; nt * nt],
-            ));
-        }
-        // ensure_sens may not re-run the base; the snapshot is at θ.
-        let (g, h) = self.derivatives();
-        Ok(Evaluation::with_derivatives(cost, g, h))
+        Ok(match self.derivatives_at(theta) {
+            Some((g, h)) => Evaluation::with_derivatives(cost, g, h),
+            None => Evaluation::with_derivatives(cost, vec![f64::NAN; nt], vec![f64::NAN; nt * nt]),
+        })
     }
 }

@@ -1,12 +1,17 @@
 //! Sensitivities of residuals, innovation covariances and smoothed states with respect to θ.
 //!
-//! [`Engine`] is the one interface the costs use; [`FiniteDifference`] implements it by
-//! re-running the smoother with perturbed θ (one reused [`Smoother`] workspace for all
-//! perturbations). Exact analytic sensitivities (issue #4) implement the same trait.
+//! [`Engine`] is the one interface the costs use. It hands the sensitivities to a [`Visit`]
+//! sample by sample, so that the costs accumulate their gradient and information without the
+//! `nθ × N` arrays ever being stored by the exact engine:
+//! - [`Analytic`]: the tangent-linear smoother ([`crate::smoother::tangent`]), exact, one pass
+//!   for all parameters;
+//! - [`FiniteDifference`]: re-runs the smoother with perturbed θ (one reused [`Smoother`]
+//!   workspace for all perturbations) and keeps the differences of every sample in memory.
 
 use telemark_models::Model;
 
 use super::Setup;
+use crate::smoother::tangent::{Tangent, TangentVisitor};
 use crate::smoother::{Estimate, Measurements, Problem, Smoother, SmootherError, wrap_angle};
 
 /// Which residual a cost uses.
@@ -42,25 +47,27 @@ impl<M: Model + ?Sized> Context<'_, M> {
         self.setup.theta0.len()
     }
 
+    /// The smoother problem at θ.
+    pub fn problem<'t>(&'t self, theta: &'t [f64]) -> Problem<'t> {
+        let (x0, p) = theta.split_at(self.setup.nx);
+        Problem {
+            t: &self.setup.time,
+            u: &self.setup.inputs,
+            z: &self.setup.measurements,
+            x0,
+            p,
+            c: &self.setup.constants,
+            noise: &self.setup.noise,
+        }
+    }
+
     /// Runs the smoother at θ.
     pub fn run<'s>(
         &self,
         smoother: &'s mut Smoother,
         theta: &[f64],
     ) -> Result<&'s Estimate, SmootherError> {
-        let (x0, p) = theta.split_at(self.setup.nx);
-        smoother.run(
-            self.model,
-            &Problem {
-                t: &self.setup.time,
-                u: &self.setup.inputs,
-                z: &self.setup.measurements,
-                x0,
-                p,
-                c: &self.setup.constants,
-                noise: &self.setup.noise,
-            },
-        )
+        smoother.run(self.model, &self.problem(theta))
     }
 
     /// Finite-difference step of θ_i.
@@ -136,37 +143,97 @@ pub(crate) fn observed(mask: u64) -> impl Iterator<Item = usize> {
     (0..64).filter(move |i| mask >> i & 1 == 1)
 }
 
-/// Sensitivities at one θ, parameter-major: block `i` holds `∂/∂θ_i` of a [`Snapshot`]'s arrays.
-#[derive(Debug, Clone, Default)]
-pub(crate) struct Sens {
-    /// `nθ × (N × ny)`, compact rows as [`Snapshot::res`].
-    pub dres: Vec<f64>,
-    /// `nθ × (N × ny²)` (only with `with_cov`).
-    pub dcov: Vec<f64>,
-    /// `nθ × (N × nx)`.
-    pub dxs: Vec<f64>,
+/// Receives the sensitivities at one θ, sample by sample (in any order).
+pub(crate) trait Visit {
+    /// Sample `k` with observations: `∂r_k/∂θ` of the cost's residual (`m_k × nθ`, row-major)
+    /// and, with [`Context::with_cov`], `∂S_k/∂θ` (`m_k × m_k × nθ`, direction innermost;
+    /// otherwise empty).
+    fn residual(&mut self, k: usize, dres: &[f64], dcov: &[f64]);
+    /// `∂x^s_k/∂θ` (`nx × nθ`), for every sample when asked for.
+    fn state(&mut self, k: usize, dxs: &[f64]);
 }
 
-impl Sens {
-    pub fn resize(&mut self, n_theta: usize, n: usize, nx: usize, ny: usize, with_cov: bool) {
-        self.dres.resize(n_theta * n * ny, 0.0);
-        self.dxs.resize(n_theta * n * nx, 0.0);
-        self.dcov
-            .resize(if with_cov { n_theta * n * ny * ny } else { 0 }, 0.0);
-    }
-}
-
-/// Computes [`Sens`] at θ.
+/// Computes the sensitivities at θ.
 pub(crate) trait Engine<M: Model + ?Sized> {
-    /// Fills `out` (already sized by [`Sens::resize`]) at θ; `base` is the snapshot of the
-    /// unperturbed run at θ.
+    /// Visits the residual sensitivities of every observed sample at θ, and with `states` the
+    /// smoothed-state sensitivities of every sample. `base` and `est` are the unperturbed run at
+    /// θ.
     fn compute(
         &mut self,
         ctx: &Context<M>,
         theta: &[f64],
         base: &Snapshot,
-        out: &mut Sens,
+        est: &Estimate,
+        states: bool,
+        visit: &mut dyn Visit,
     ) -> Result<(), SmootherError>;
+}
+
+/// Exact sensitivities from the tangent-linear smoother. The backward pass runs only when the
+/// residual is the smoothed one (`paper`) or the states are asked for.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Analytic {
+    tangent: Tangent,
+}
+
+/// Routes the tangent smoother's samples to the cost's residual and the states.
+struct Route<'v> {
+    kind: ResidualKind,
+    with_cov: bool,
+    states: bool,
+    visit: &'v mut dyn Visit,
+}
+
+impl TangentVisitor for Route<'_> {
+    fn innovation(&mut self, k: usize, dnu: &[f64], ds: &[f64]) {
+        if self.kind == ResidualKind::Innovation {
+            self.visit
+                .residual(k, dnu, if self.with_cov { ds } else { &[] });
+        }
+    }
+
+    fn smoothed(&mut self, k: usize, dxs: &[f64], dres: &[f64]) {
+        if self.kind == ResidualKind::Smoothed && !dres.is_empty() {
+            self.visit.residual(k, dres, &[]);
+        }
+        if self.states {
+            self.visit.state(k, dxs);
+        }
+    }
+}
+
+impl<M: Model + ?Sized> Engine<M> for Analytic {
+    fn compute(
+        &mut self,
+        ctx: &Context<M>,
+        theta: &[f64],
+        _base: &Snapshot,
+        est: &Estimate,
+        states: bool,
+        visit: &mut dyn Visit,
+    ) -> Result<(), SmootherError> {
+        let backward = states || ctx.kind == ResidualKind::Smoothed;
+        let mut route = Route {
+            kind: ctx.kind,
+            with_cov: ctx.with_cov,
+            states,
+            visit,
+        };
+        self.tangent
+            .run(ctx.model, &ctx.problem(theta), est, backward, &mut route)
+    }
+}
+
+/// Sensitivities of all samples, parameter-major: block `i` holds `∂/∂θ_i` of a [`Snapshot`]'s
+/// arrays.
+#[derive(Debug, Clone, Default)]
+struct Sens {
+    /// `nθ × (N × ny)`, compact rows as [`Snapshot::res`].
+    dres: Vec<f64>,
+    /// `nθ × (N × ny²)` (only with `with_cov`).
+    dcov: Vec<f64>,
+    /// `nθ × (N × nx)`.
+    dxs: Vec<f64>,
 }
 
 /// Forward or central differences, re-running the smoother with perturbed θ.
@@ -178,6 +245,9 @@ pub(crate) struct FiniteDifference {
     plus: Snapshot,
     minus: Snapshot,
     theta: Vec<f64>,
+    sens: Sens,
+    block: Vec<f64>,
+    cov_block: Vec<f64>,
 }
 
 impl FiniteDifference {
@@ -188,32 +258,23 @@ impl FiniteDifference {
             ..Self::default()
         }
     }
-}
 
-/// `out = (a − b) / h`, wrapping angle rows.
-fn difference(out: &mut [f64], a: &[f64], b: &[f64], h: f64, angle: Option<&[bool]>) {
-    for (j, (o, (x, y))) in out.iter_mut().zip(a.iter().zip(b)).enumerate() {
-        let d = x - y;
-        let d = match angle {
-            Some(ang) if ang[j] => wrap_angle(d),
-            _ => d,
-        };
-        *o = d / h;
-    }
-}
-
-impl<M: Model + ?Sized> Engine<M> for FiniteDifference {
-    fn compute(
+    /// Fills [`Sens`] of every sample.
+    fn differences<M: Model + ?Sized>(
         &mut self,
         ctx: &Context<M>,
         theta: &[f64],
         base: &Snapshot,
-        out: &mut Sens,
     ) -> Result<(), SmootherError> {
         let nt = ctx.n_theta();
         let n = ctx.n();
         let ny = ctx.ny();
         let nx = ctx.setup.nx;
+        let out = &mut self.sens;
+        out.dres.resize(nt * n * ny, 0.0);
+        out.dxs.resize(nt * n * nx, 0.0);
+        out.dcov
+            .resize(if ctx.with_cov { nt * n * ny * ny } else { 0 }, 0.0);
         self.theta.clear();
         self.theta.extend_from_slice(theta);
         for i in 0..nt {
@@ -244,6 +305,69 @@ impl<M: Model + ?Sized> Engine<M> for FiniteDifference {
             if ctx.with_cov {
                 let r = sl(n * ny * ny);
                 difference(&mut out.dcov[r], &self.plus.cov, &other.cov, denom, None);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `out = (a − b) / h`, wrapping angle rows.
+fn difference(out: &mut [f64], a: &[f64], b: &[f64], h: f64, angle: Option<&[bool]>) {
+    for (j, (o, (x, y))) in out.iter_mut().zip(a.iter().zip(b)).enumerate() {
+        let d = x - y;
+        let d = match angle {
+            Some(ang) if ang[j] => wrap_angle(d),
+            _ => d,
+        };
+        *o = d / h;
+    }
+}
+
+impl<M: Model + ?Sized> Engine<M> for FiniteDifference {
+    fn compute(
+        &mut self,
+        ctx: &Context<M>,
+        theta: &[f64],
+        base: &Snapshot,
+        est: &Estimate,
+        states: bool,
+        visit: &mut dyn Visit,
+    ) -> Result<(), SmootherError> {
+        self.differences(ctx, theta, base)?;
+        let (nt, n, ny, nx) = (ctx.n_theta(), ctx.n(), ctx.ny(), ctx.setup.nx);
+        self.block.resize(ny.max(nx) * nt, 0.0);
+        self.cov_block
+            .resize(if ctx.with_cov { ny * ny * nt } else { 0 }, 0.0);
+        for k in 0..n {
+            let m = est.observed(k).count_ones() as usize;
+            if m > 0 {
+                for r in 0..m {
+                    for a in 0..nt {
+                        self.block[r * nt + a] = self.sens.dres[a * n * ny + k * ny + r];
+                    }
+                }
+                if ctx.with_cov {
+                    for rs in 0..m * m {
+                        for a in 0..nt {
+                            self.cov_block[rs * nt + a] =
+                                self.sens.dcov[(a * n + k) * ny * ny + rs];
+                        }
+                    }
+                }
+                let dcov = if ctx.with_cov {
+                    &self.cov_block[..m * m * nt]
+                } else {
+                    &[]
+                };
+                visit.residual(k, &self.block[..m * nt], dcov);
+            }
+            if states {
+                for s in 0..nx {
+                    for a in 0..nt {
+                        self.block[s * nt + a] = self.sens.dxs[a * n * nx + k * nx + s];
+                    }
+                }
+                visit.state(k, &self.block[..nx * nt]);
             }
         }
         Ok(())

@@ -329,23 +329,23 @@ fn fd_forward_and_fd_central_sensitivities_agree() {
     let setup = case.setup(&Settings::default());
     let theta = near_truth(&case);
     for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
-        let (_, gf, hf, of) = derivatives_at(
+        let (_, gf, hf, mut of) = derivatives_at(
             &setup,
             mode,
             Sensitivities::FdForward { rel_step: 1e-6 },
             &theta,
         );
-        let (_, gc, hc, oc) = derivatives_at(
+        let (_, gc, hc, mut oc) = derivatives_at(
             &setup,
             mode,
             Sensitivities::FdCentral { rel_step: 1e-4 },
             &theta,
         );
         // Smoothed-state sensitivities (the achievable σ's J_k).
-        let (jf, jc) = (of.state_sensitivities(), oc.state_sensitivities());
+        let (jf, jc) = (of.sensitivities(&theta).dxs, oc.sensitivities(&theta).dxs);
         let jmax = jc.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         assert!(jmax > 0.0);
-        for (a, b) in jf.iter().zip(jc) {
+        for (a, b) in jf.iter().zip(&jc) {
             assert!(
                 (a - b).abs() <= 1e-4 * b.abs() + 1e-6 * jmax,
                 "∂x^s/∂θ: {a} vs {b}"
@@ -369,6 +369,220 @@ fn fd_forward_and_fd_central_sensitivities_agree() {
                     hc[i * n + j]
                 );
             }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Analytic sensitivities (issue #4)
+// ---------------------------------------------------------------------------------------------
+
+/// Agreement of one sensitivity array with central differences, per series (one entry of the
+/// per-sample block, for one parameter, over all samples with the same number of observations).
+#[derive(Debug, Default)]
+struct Agreement {
+    /// Series whose finite difference is well conditioned (see [`compare_with_central`]).
+    checked: usize,
+    /// Series that are not identically zero.
+    nonzero: usize,
+    /// Largest `max_k |analytic − c1| / max_k |c1|` over the checked series.
+    worst_relative: f64,
+}
+
+/// Compares `analytic` with the central differences `c1` (steps `h_a`) and `c3` (steps `3 h_a`),
+/// arrays of per-sample blocks of `block` entries × `nt` parameters, series by series (entry,
+/// parameter and `m_k`). A series' difference is well conditioned where `c1` and `c3` agree to
+/// 1e-6 of its largest value (the truncation error of `c1` is about an eighth of their
+/// difference, and round-off would show as a difference too); there `analytic` must equal `c1`
+/// within 1e-5 of it.
+fn compare_with_central(
+    what: &str,
+    analytic: &[f64],
+    c1: &[f64],
+    c3: &[f64],
+    observed: &[usize],
+    block: usize,
+    nt: usize,
+) -> Agreement {
+    use std::collections::BTreeMap;
+    // (m, entry, parameter) → (max |c1|, max |c1 − c3|, max |analytic − c1|)
+    let mut series: BTreeMap<(usize, usize, usize), (f64, f64, f64)> = BTreeMap::new();
+    for (k, &m) in observed.iter().enumerate() {
+        for e in 0..block {
+            for a in 0..nt {
+                let i = (k * block + e) * nt + a;
+                let s = series.entry((m, e, a)).or_default();
+                s.0 = s.0.max(c1[i].abs());
+                s.1 = s.1.max((c1[i] - c3[i]).abs());
+                s.2 = s.2.max((analytic[i] - c1[i]).abs());
+            }
+        }
+    }
+    let mut agr = Agreement::default();
+    for ((m, e, a), (scale, fd_diff, err)) in series {
+        if scale == 0.0 {
+            continue;
+        }
+        agr.nonzero += 1;
+        if fd_diff <= 1e-6 * scale {
+            agr.checked += 1;
+            let rel = err / scale;
+            agr.worst_relative = agr.worst_relative.max(rel);
+            assert!(
+                rel <= 1e-5,
+                "{what} (m = {m}, entry {e}, θ_{a}): analytic differs from the central \
+                 difference by {rel:e} of the series' largest value {scale:e}"
+            );
+        }
+    }
+    agr
+}
+
+/// Sensitivities of `mode` at θ with the engine `sens` (`R_i` relaxed at θ first).
+fn collected<M: Model>(
+    model: &M,
+    setup: &Setup,
+    mode: CostMode,
+    sens: Sensitivities,
+    theta: &[f64],
+) -> super::objective::Collected {
+    let mut obj = MlObjective::new(model, setup, mode, sens);
+    if mode != CostMode::Pem {
+        assert!(obj.relax_now(theta));
+    }
+    obj.sensitivities(theta)
+}
+
+/// Analytic vs central differences for every residual, innovation-covariance and smoothed-state
+/// sensitivity of `mode`; most significant entries must be checked.
+fn analytic_matches_central<M: Model>(model: &M, setup: &Setup, theta: &[f64], label: &str) {
+    for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
+        let an = collected(model, setup, mode, Sensitivities::Analytic, theta);
+        let fd = |rel_step| Sensitivities::FdCentral { rel_step };
+        let c1 = collected(model, setup, mode, fd(1e-4), theta);
+        let c3 = collected(model, setup, mode, fd(3e-4), theta);
+        let (ny, nx, nt) = (an.ny, an.nx, an.nt);
+        let mut arrays = vec![
+            ("residual", &an.dres, &c1.dres, &c3.dres, ny),
+            ("smoothed state", &an.dxs, &c1.dxs, &c3.dxs, nx),
+        ];
+        if mode == CostMode::Pem {
+            arrays.push((
+                "innovation covariance",
+                &an.dcov,
+                &c1.dcov,
+                &c3.dcov,
+                ny * ny,
+            ));
+        }
+        for (what, a, x1, x3, block) in arrays {
+            let label = format!("{label} {mode:?} {what}");
+            let agr = compare_with_central(&label, a, x1, x3, &an.observed, block, nt);
+            println!("{label}: {agr:?}");
+            assert!(
+                2 * agr.checked >= agr.nonzero,
+                "{label}: only {} of {} series well conditioned",
+                agr.checked,
+                agr.nonzero
+            );
+        }
+    }
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn analytic_sensitivities_equal_central_differences_on_both_skis() {
+    for (side, seed) in [(Side::Left, 21), (Side::Right, 22)] {
+        let case = Case::light(side, seed);
+        let setup = case.setup(&Settings::default());
+        analytic_matches_central(&SkiEuler, &setup, &near_truth(&case), &format!("{side:?}"));
+    }
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn analytic_sensitivities_of_the_quaternion_model_equal_central_differences() {
+    let case = Case::light(Side::Left, 23);
+    let model = telemark_models::QuaternionAttitude;
+    let setup = prepare(
+        &model,
+        &case.recording,
+        &case.phases,
+        &case.hill,
+        &case.constants,
+        &Settings::default(),
+    )
+    .unwrap();
+    let euler = near_truth(&case);
+    let (sr, cr) = (euler[0] / 2.0).sin_cos();
+    let (sp, cp) = (euler[1] / 2.0).sin_cos();
+    let (sy, cy) = (euler[2] / 2.0).sin_cos();
+    let mut theta = vec![
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ];
+    theta.extend_from_slice(&euler[3..]);
+    analytic_matches_central(&model, &setup, &theta, "quaternion");
+}
+
+#[test]
+fn analytic_gradient_of_each_cost_equals_central_difference_of_the_cost() {
+    let case = Case::light(Side::Right, 24);
+    let setup = case.setup(&Settings::default());
+    let theta = near_truth(&case);
+    for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
+        let (_, grad, _, mut obj) = derivatives_at(&setup, mode, Sensitivities::Analytic, &theta);
+        let gnorm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+        assert!(gnorm > 1.0, "{mode:?}: θ must be away from the optimum");
+        for i in 0..theta.len() {
+            let h = 1e-4 * theta[i].abs().max(0.01);
+            let mut tp = theta.clone();
+            tp[i] += h;
+            let cp = obj.evaluate_fixed(&tp, false).cost;
+            tp[i] -= 2.0 * h;
+            let cm = obj.evaluate_fixed(&tp, false).cost;
+            let fd = (cp - cm) / (2.0 * h);
+            assert!(
+                (fd - grad[i]).abs() <= 2e-5 * grad[i].abs() + 1e-8 * gnorm,
+                "{mode:?} θ_{i}: analytic gradient {} vs central difference {fd}",
+                grad[i]
+            );
+        }
+    }
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn analytic_estimate_converges_like_central_differences() {
+    for (side, seed) in [(Side::Left, 25), (Side::Right, 26)] {
+        let case = Case::light(side, seed);
+        let run = |sens| {
+            case.estimate(&Settings {
+                sensitivities: sens,
+                ..Settings::default()
+            })
+        };
+        let a = run(Sensitivities::Analytic);
+        let c = run(Sensitivities::FdCentral { rel_step: 1e-5 });
+        assert!(a.converged && c.converged);
+        assert!(
+            a.iterations <= c.iterations,
+            "{side:?}: analytic {} iterations, central {}",
+            a.iterations,
+            c.iterations
+        );
+        for i in 0..a.theta.len() {
+            let rel = (a.theta[i] - c.theta[i]).abs() / c.theta[i].abs().max(1e-300);
+            let sigma = c.sigma[i].unwrap();
+            assert!(
+                rel <= 1e-6 || (a.theta[i] - c.theta[i]).abs() <= 1e-6 * sigma,
+                "{side:?} {}: analytic {} vs central {} (σ {sigma})",
+                a.names[i],
+                a.theta[i],
+                c.theta[i]
+            );
         }
     }
 }

@@ -5,20 +5,55 @@
 //! output completely; inputs and outputs must not alias.
 
 /// `c = a b` with `a` `m × k`, `b` `k × n`, `c` `m × n`.
+#[inline]
 pub(crate) fn mul(a: &[f64], b: &[f64], c: &mut [f64], m: usize, k: usize, n: usize) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    for i in 0..m {
-        let ci = &mut c[i * n..(i + 1) * n];
-        ci.fill(0.0);
-        for l in 0..k {
-            let ail = a[i * k + l];
-            if ail == 0.0 {
-                continue;
-            }
-            let bl = &b[l * n..(l + 1) * n];
-            for (cij, blj) in ci.iter_mut().zip(bl) {
-                *cij += ail * blj;
-            }
+    if k == 0 {
+        c[..m * n].fill(0.0);
+        return;
+    }
+    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
+        // The first term assigns, so no separate zeroing pass (a call per row for short rows).
+        let a0 = ai[0];
+        for (cij, b0j) in ci.iter_mut().zip(&b[..n]) {
+            *cij = a0 * b0j;
+        }
+        row_add(ci, &ai[1..], &b[n..k * n], 1.0);
+    }
+}
+
+/// `c += α a b` with `a` `m × k`, `b` `k × n`, `c` `m × n`.
+#[inline]
+pub(crate) fn mul_add(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    k: usize,
+    n: usize,
+    alpha: f64,
+) {
+    debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    if k == 0 {
+        return;
+    }
+    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
+        row_add(ci, ai, &b[..k * n], alpha);
+    }
+}
+
+/// `c += α Σ_l a_l b_l` for the row `c` and the rows `b_l` of `b`, skipping zero `a_l` (common
+/// in the structured Jacobians).
+#[inline]
+fn row_add(c: &mut [f64], a: &[f64], b: &[f64], alpha: f64) {
+    let n = c.len();
+    for (al, bl) in a.iter().zip(b.chunks_exact(n)) {
+        let s = alpha * al;
+        if s == 0.0 {
+            continue;
+        }
+        for (cj, bj) in c.iter_mut().zip(bl) {
+            *cj += s * bj;
         }
     }
 }

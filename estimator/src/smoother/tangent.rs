@@ -1,0 +1,812 @@
+//! Exact sensitivities of the smoother with respect to θ = (x0, p) (issue #4).
+//!
+//! The tangent-linear recursion of the forward and backward passes. Every quantity `q` of the
+//! filter gets its derivative `Dq` with respect to all `nθ = nx + np` parameters at once, stored
+//! with the direction innermost (`Dq[(i, j), a] = ∂q_ij/∂θ_a`), so that each step is a handful
+//! of small matrix products over `nθ` contiguous columns instead of `nθ` separate passes. The
+//! prior covariance and the noise do not depend on θ, and `∂x_{0|-1}/∂θ = [I 0]`. With `e_a` the
+//! unit direction of parameter `a` and `E_p = ∂p/∂θ = [0 I]`:
+//!
+//! Update at sample `k` (observed rows of `H = ∂g/∂x`, `G_p = ∂g/∂p`; Joseph form):
+//! ```text
+//! DH_a = ∂²g/∂x∂x · Dx_a + ∂²g/∂x∂p · e_a        Dν = −(H Dx + G_p E_p)
+//! DS_a = DH_a P Hᵀ + H P DH_aᵀ + H DP_a Hᵀ
+//! DK_a ν = (DP_a Hᵀ + P DH_aᵀ − K DS_a) S⁻¹ ν        (the gain's change is only needed times ν)
+//! Dx⁺_a = Dx_a + DK_a ν + K Dν_a
+//! DP⁺_a = A DP_a Aᵀ + B_a + B_aᵀ,   A = I − K H,  B_a = −K DH_a P Aᵀ
+//! ```
+//! The last line is exact because the Joseph form `A P Aᵀ + K R Kᵀ` is stationary in `K` at the
+//! optimal gain, so `DK` drops out of `DP⁺`.
+//! Prediction: the RK4 map's Jacobian `[Φ Γ]` is differentiated along each direction through the
+//! four stages (offsets `c_i`, weights `w_i`, `D_i = ∂x_stage/∂(x, w)`) with the model's second
+//! derivatives `T^xx = ∂²f/∂x∂x`, `T^xp`, `T^ux = ∂²f/∂u∂x`, `T^up`:
+//! ```text
+//! δxs_i = Dx⁺ + c_i δk_{i−1}          δk_i = A_i δxs_i + C_i E_p
+//! δA_i = T^xx_i δxs_i + T^xp_i E_p      δB_i = T^ux_i δxs_i + T^up_i E_p
+//! δdk_i = δA_i D_i + c_i A_i δdk_{i−1} + [0 δB_i]       [DΦ DΓ] = h/6 Σ w_i δdk_i
+//! Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
+//! DP_{k+1} = B + Bᵀ + Φ DP⁺ Φᵀ,  B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ
+//! ```
+//! RTS (only if asked for):
+//! ```text
+//! DK^s_k = (DP⁺_k Φ_kᵀ + P⁺_k DΦ_kᵀ − K^s_k DP_{k+1}) P_{k+1|k}⁻¹
+//! Dx^s_k = Dx⁺_k + DK^s_k (x^s_{k+1} − x_{k+1|k}) + K^s_k (Dx^s_{k+1} − Dx_{k+1|k})
+//!        = c_k + K^s_k Dx^s_{k+1}
+//! ```
+//! Since the base run is already smoothed, `x^s_{k+1} − x_{k+1|k}` is known in the forward
+//! pass, which stores only `c_k` (`nx × nθ` per sample).
+//! The base quantities (`P`, `K`, `S`, `ν`, `Φ`, `Γ`, `K^s`, …) are read from the [`Estimate`] of
+//! the run at the same θ; only the RK4 stages and the output Jacobians are evaluated again.
+//! Wrapping angle residuals does not change their derivatives.
+//!
+//! Memory: the forward pass alone keeps `O(nθ nx²)` numbers; with the backward pass it stores
+//! `N nx nθ` numbers (17 MB for 10 min at 100 Hz with the ski model).
+
+use telemark_models::{Model, Point, StepOutputs};
+
+use super::linalg::{self, mul, mul_add};
+use super::{Estimate, Problem, SmootherError, all_finite, prefers_step};
+
+/// Receives the sensitivities of [`Tangent::run`], sample by sample.
+pub(crate) trait TangentVisitor {
+    /// Forward pass, samples with observations in increasing order: `∂ν_k/∂θ` (`m_k × nθ`) and
+    /// `∂S_k/∂θ` (`m_k × m_k × nθ`).
+    fn innovation(&mut self, k: usize, dnu: &[f64], ds: &[f64]);
+    /// Backward pass, every sample in decreasing order: `∂x^s_k/∂θ` (`nx × nθ`) and the
+    /// derivative of the smoothed residual `z_k − ŷ^s_k` on the observed rows (`m_k × nθ`).
+    fn smoothed(&mut self, k: usize, dxs: &[f64], dres: &[f64]);
+}
+
+/// Workspace of the tangent-linear smoother; reused runs with the same sizes do not allocate.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Tangent {
+    nx: usize,
+    nu: usize,
+    np: usize,
+    ny: usize,
+    nt: usize,
+    use_step: bool,
+    var_u: Vec<f64>,
+    var_y: Vec<f64>,
+    // Model evaluations.
+    f: Vec<f64>,
+    fx: Vec<f64>,
+    fu: Vec<f64>,
+    fp: Vec<f64>,
+    txx: Vec<f64>,
+    txp: Vec<f64>,
+    tux: Vec<f64>,
+    tup: Vec<f64>,
+    g: Vec<f64>,
+    gx: Vec<f64>,
+    gp: Vec<f64>,
+    tgxx: Vec<f64>,
+    tgxp: Vec<f64>,
+    // Tangent state: Dx_{k|k-1}, DP_{k|k-1}, Dx⁺, DP⁺.
+    dxp: Vec<f64>,
+    dpp: Vec<f64>,
+    dxf: Vec<f64>,
+    dpf: Vec<f64>,
+    // Update scratch.
+    rows: Vec<usize>,
+    h: Vec<f64>,
+    hp: Vec<f64>,
+    sinv: Vec<f64>,
+    chol: Vec<f64>,
+    dnu: Vec<f64>,
+    dh: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    ds: Vec<f64>,
+    white: Vec<f64>,
+    dsw: Vec<f64>,
+    xks: Vec<f64>,
+    a: Vec<f64>,
+    ap: Vec<f64>,
+    da: Vec<f64>,
+    b: Vec<f64>,
+    z: Vec<f64>,
+    tmp: Vec<f64>,
+    // RK4 scratch (base stage quantities and their tangents).
+    xs: Vec<f64>,
+    us: Vec<f64>,
+    kprev: Vec<f64>,
+    d: Vec<f64>,
+    /// The projection `M` of the Jacobian tangents (`nq × nc`) and `(D M)ᵀ`, `M_uᵀ`.
+    proj: Vec<f64>,
+    dmt: Vec<f64>,
+    mut_: Vec<f64>,
+    dk_base: Vec<f64>,
+    dk_base_prev: Vec<f64>,
+    dxs: Vec<f64>,
+    dkv: Vec<f64>,
+    dkv_prev: Vec<f64>,
+    dfx: Vec<f64>,
+    dfu: Vec<f64>,
+    ddk: Vec<f64>,
+    ddk_prev: Vec<f64>,
+    /// `[DΦ DΓ] M`, `nx × nc × nθ`.
+    dj: Vec<f64>,
+    nc: usize,
+    ppinv: Vec<f64>,
+    // Backward pass.
+    /// `c_k = Dx⁺_k + DK^s_k (x^s_{k+1} − x_{k+1|k}) − K^s_k Dx_{k+1|k}` (`N × nx × nθ`), so
+    /// that the backward pass is `Dx^s_k = c_k + K^s_k Dx^s_{k+1}`.
+    stored: Vec<f64>,
+    dxs_next: Vec<f64>,
+    dxs_k: Vec<f64>,
+    dres: Vec<f64>,
+    ev: Vec<f64>,
+}
+
+const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
+const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
+
+/// `out[(i, j), a] = Σ_lm A_il D[(l, m), a] A_jm`: the congruence `A D_a Aᵀ` of every direction
+/// (`z` is `nx × nx × nt` scratch).
+fn congruence(a: &[f64], d: &[f64], out: &mut [f64], z: &mut [f64], nx: usize, nt: usize) {
+    mul(a, d, z, nx, nx, nx * nt);
+    for i in 0..nx {
+        let r = i * nx * nt..(i + 1) * nx * nt;
+        mul(a, &z[r.clone()], &mut out[r], nx, nx, nt);
+    }
+}
+
+/// `out[(i, j), a] += b[(i, j), a] + b[(j, i), a]`, then symmetrised in `(i, j)`.
+fn add_symmetric_part(out: &mut [f64], b: &[f64], n: usize, nt: usize) {
+    for i in 0..n {
+        for j in 0..=i {
+            for a in 0..nt {
+                let ij = (i * n + j) * nt + a;
+                let ji = (j * n + i) * nt + a;
+                let s = 0.5 * (out[ij] + out[ji]) + b[ij] + b[ji];
+                out[ij] = s;
+                out[ji] = s;
+            }
+        }
+    }
+}
+
+impl Tangent {
+    fn resize<M: Model + ?Sized>(&mut self, model: &M, n: usize, backward: bool) {
+        let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
+        let nt = nx + np;
+        let nq = nx + nu;
+        (self.nx, self.nu, self.np, self.ny, self.nt) = (nx, nu, np, ny, nt);
+        self.use_step = prefers_step(model);
+        self.rows.resize(ny, 0);
+        for (v, len) in [
+            (&mut self.var_u, nu),
+            (&mut self.var_y, ny),
+            (&mut self.f, nx),
+            (&mut self.fx, nx * nx),
+            (&mut self.fu, nx * nu),
+            (&mut self.fp, nx * np),
+            (&mut self.txx, nx * nx * nx),
+            (&mut self.txp, nx * nx * np),
+            (&mut self.tux, nx * nu * nx),
+            (&mut self.tup, nx * nu * np),
+            (&mut self.g, ny),
+            (&mut self.gx, ny * nx),
+            (&mut self.gp, ny * np),
+            (&mut self.tgxx, ny * nx * nx),
+            (&mut self.tgxp, ny * nx * np),
+            (&mut self.dxp, nx * nt),
+            (&mut self.dpp, nx * nx * nt),
+            (&mut self.dxf, nx * nt),
+            (&mut self.dpf, nx * nx * nt),
+            (&mut self.h, ny * nx),
+            (&mut self.hp, ny * nx),
+            (&mut self.sinv, ny * ny),
+            (&mut self.chol, ny * ny),
+            (&mut self.dnu, ny * nt),
+            (&mut self.dh, ny * nx * nt),
+            (&mut self.v, nx * ny * nt),
+            (&mut self.w, ny * ny * nt),
+            (&mut self.ds, ny * ny * nt),
+            (&mut self.white, ny.max(nx)),
+            (&mut self.dsw, ny * nt),
+            (&mut self.xks, nx * nx * nt),
+            (&mut self.a, nx * nx),
+            (&mut self.ap, nx * nx),
+            (&mut self.da, nx * nx * nt),
+            (&mut self.b, nx * nx * nt),
+            (&mut self.z, nx * nx * nt),
+            (&mut self.tmp, nx * nt),
+            (&mut self.xs, nx),
+            (&mut self.us, nu),
+            (&mut self.kprev, nx),
+            (&mut self.d, nx * nq),
+            (&mut self.proj, nq * 2 * nx),
+            (&mut self.dmt, 2 * nx * nx),
+            (&mut self.mut_, 2 * nx * nu),
+            (&mut self.dk_base, nx * nq),
+            (&mut self.dk_base_prev, nx * nq),
+            (&mut self.dxs, nx * nt),
+            (&mut self.dkv, nx * nt),
+            (&mut self.dkv_prev, nx * nt),
+            (&mut self.dfx, nx * nx * nt),
+            (&mut self.dfu, nx * nu * nt),
+            (&mut self.ddk, nx * 2 * nx * nt),
+            (&mut self.ddk_prev, nx * 2 * nx * nt),
+            (&mut self.dj, nx * 2 * nx * nt),
+            (&mut self.ppinv, nx * nx),
+            (&mut self.dxs_next, nx * nt),
+            (&mut self.dxs_k, nx * nt),
+            (&mut self.dres, ny * nt),
+            (&mut self.ev, nx),
+        ] {
+            v.resize(len, 0.0);
+        }
+        let stored = if backward { n * nx * nt } else { 0 };
+        self.stored.resize(stored, 0.0);
+        self.stored.shrink_to(stored);
+    }
+
+    /// Runs the tangent-linear forward pass (and, with `backward`, the RTS pass) at the θ of
+    /// `est`, which must be the [`super::Smoother`] result of `pr`.
+    pub(crate) fn run<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        pr: &Problem,
+        est: &Estimate,
+        backward: bool,
+        visit: &mut dyn TangentVisitor,
+    ) -> Result<(), SmootherError> {
+        let n = est.len();
+        self.resize(model, n, backward);
+        let (nx, nu, nt) = (self.nx, self.nu, self.nt);
+        for (v, s) in self.var_u.iter_mut().zip(&pr.noise.input_std) {
+            *v = s * s;
+        }
+        for (v, s) in self.var_y.iter_mut().zip(&pr.noise.output_std) {
+            *v = s * s;
+        }
+        self.dxp.fill(0.0);
+        for i in 0..nx {
+            self.dxp[i * nt + i] = 1.0;
+        }
+        self.dpp.fill(0.0);
+        for k in 0..n {
+            let t = pr.t[k];
+            self.update(model, pr, est, k, visit)?;
+            if backward {
+                // c_k = Dx⁺_k, completed by the prediction for k < N − 1.
+                self.stored[k * nx * nt..(k + 1) * nx * nt].copy_from_slice(&self.dxf);
+            }
+            if k + 1 == n {
+                break;
+            }
+            let h = pr.t[k + 1] - t;
+            let u0 = &pr.u[k * nu..(k + 1) * nu];
+            let u1 = &pr.u[(k + 1) * nu..(k + 2) * nu];
+            self.project(est, k, backward);
+            self.stage_tangents(model, est.x_filtered(k), u0, u1, pr, h)
+                .map_err(|what| SmootherError::NonFinite { what, k, t })?;
+            self.predict(est, k, backward);
+        }
+        if backward {
+            self.backward(model, pr, est, visit)?;
+        }
+        Ok(())
+    }
+
+    /// Update at sample `k`: `Dx⁺`, `DP⁺` from `Dx`, `DP`; visits `Dν`, `DS`.
+    fn update<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        pr: &Problem,
+        est: &Estimate,
+        k: usize,
+        visit: &mut dyn TangentVisitor,
+    ) -> Result<(), SmootherError> {
+        let (nx, nu, np, ny, nt) = (self.nx, self.nu, self.np, self.ny, self.nt);
+        let mask = est.observed(k);
+        let m = mask.count_ones() as usize;
+        if m == 0 {
+            self.dxf.copy_from_slice(&self.dxp);
+            self.dpf.copy_from_slice(&self.dpp);
+            return Ok(());
+        }
+        let at = Point {
+            x: est.x_predicted(k),
+            u: &pr.u[k * nu..(k + 1) * nu],
+            p: pr.p,
+            c: pr.c,
+        };
+        model.dgdx(&at, &mut self.gx);
+        model.dgdp(&at, &mut self.gp);
+        model.d2gdxdx(&at, &mut self.tgxx);
+        model.d2gdxdp(&at, &mut self.tgxp);
+        for (r, i) in (0..ny).filter(|i| mask >> i & 1 == 1).enumerate() {
+            self.rows[r] = i;
+            self.h[r * nx..(r + 1) * nx].copy_from_slice(&self.gx[i * nx..(i + 1) * nx]);
+        }
+        let rows = &self.rows[..m];
+        let h = &self.h[..m * nx];
+        let p = est.p_predicted(k);
+        let gain = est.gain(k);
+        let nu_k = est.innovation(k);
+        // S⁻¹ explicitly: m is small and it multiplies nx·nθ columns.
+        let chol = &mut self.chol[..m * m];
+        chol.copy_from_slice(est.innovation_cov(k));
+        linalg::cholesky(chol, m).ok_or(SmootherError::NotPositiveDefinite {
+            what: "innovation covariance",
+            k,
+            t: pr.t[k],
+        })?;
+        let sinv = &mut self.sinv[..m * m];
+        sinv.fill(0.0);
+        for i in 0..m {
+            sinv[i * m + i] = 1.0;
+        }
+        linalg::chol_solve(chol, m, sinv, m);
+        // Dν = −(H Dx + G_p E_p)
+        let dnu = &mut self.dnu[..m * nt];
+        mul(h, &self.dxp, dnu, m, nx, nt);
+        for (r, &i) in rows.iter().enumerate() {
+            for l in 0..np {
+                dnu[r * nt + nx + l] += self.gp[i * np + l];
+            }
+        }
+        for v in dnu.iter_mut() {
+            *v = -*v;
+        }
+        // DH[r] = T^gxx[i_r] Dx + T^gxp[i_r] E_p
+        let dh = &mut self.dh[..m * nx * nt];
+        for (r, &i) in rows.iter().enumerate() {
+            let out = &mut dh[r * nx * nt..(r + 1) * nx * nt];
+            mul(
+                &self.tgxx[i * nx * nx..(i + 1) * nx * nx],
+                &self.dxp,
+                out,
+                nx,
+                nx,
+                nt,
+            );
+            for j in 0..nx {
+                for l in 0..np {
+                    out[j * nt + nx + l] += self.tgxp[(i * nx + j) * np + l];
+                }
+            }
+        }
+        // V[i] = H DP[i] (nx × m × nθ), DS = H V + W + Wᵀ with W[r] = H P DH[r].
+        let v = &mut self.v[..nx * m * nt];
+        for i in 0..nx {
+            mul(
+                h,
+                &self.dpp[i * nx * nt..(i + 1) * nx * nt],
+                &mut v[i * m * nt..(i + 1) * m * nt],
+                m,
+                nx,
+                nt,
+            );
+        }
+        let hp = &mut self.hp[..m * nx];
+        mul(h, p, hp, m, nx, nx);
+        let w = &mut self.w[..m * m * nt];
+        for r in 0..m {
+            mul(
+                hp,
+                &dh[r * nx * nt..(r + 1) * nx * nt],
+                &mut w[r * m * nt..(r + 1) * m * nt],
+                m,
+                nx,
+                nt,
+            );
+        }
+        let ds = &mut self.ds[..m * m * nt];
+        mul(h, v, ds, m, nx, m * nt);
+        for r in 0..m {
+            for s in 0..m {
+                for a in 0..nt {
+                    ds[(r * m + s) * nt + a] += w[(r * m + s) * nt + a] + w[(s * m + r) * nt + a];
+                }
+            }
+        }
+        if !(all_finite(dnu) && all_finite(ds)) {
+            return Err(SmootherError::NonFinite {
+                what: "output second derivatives at the predicted state, or their sensitivities",
+                k,
+                t: pr.t[k],
+            });
+        }
+        visit.innovation(k, dnu, ds);
+        // Dx⁺ = Dx + DK ν + K Dν, where only DK ν is needed:
+        // DK ν = (DP Hᵀ + P DHᵀ − K DS) S⁻¹ν = V w + P (DHᵀ w) − K (DS w), w = S⁻¹ ν.
+        let wv = &mut self.white[..m];
+        for (r, wr) in wv.iter_mut().enumerate() {
+            *wr = (0..m).map(|s| sinv[r * m + s] * nu_k[s]).sum();
+        }
+        self.dxf.copy_from_slice(&self.dxp);
+        let dht_w = &mut self.tmp;
+        dht_w.fill(0.0);
+        let ds_w = &mut self.dsw[..m * nt];
+        ds_w.fill(0.0);
+        for (s, ws) in wv.iter().enumerate() {
+            for i in 0..nx {
+                let vi = &v[(i * m + s) * nt..(i * m + s + 1) * nt];
+                for (x, y) in self.dxf[i * nt..(i + 1) * nt].iter_mut().zip(vi) {
+                    *x += ws * y;
+                }
+                let dhs = &dh[(s * nx + i) * nt..(s * nx + i + 1) * nt];
+                for (x, y) in dht_w[i * nt..(i + 1) * nt].iter_mut().zip(dhs) {
+                    *x += ws * y;
+                }
+            }
+            for r in 0..m {
+                let dsr = &ds[(r * m + s) * nt..(r * m + s + 1) * nt];
+                for (x, y) in ds_w[r * nt..(r + 1) * nt].iter_mut().zip(dsr) {
+                    *x += ws * y;
+                }
+            }
+        }
+        mul_add(p, dht_w, &mut self.dxf, nx, nx, nt, 1.0);
+        mul_add(gain, ds_w, &mut self.dxf, nx, m, nt, -1.0);
+        mul_add(gain, dnu, &mut self.dxf, nx, m, nt, 1.0);
+        // The Joseph form is stationary in K at the optimal gain, so DK drops out of DP⁺:
+        // DP⁺ = A DP Aᵀ + B + Bᵀ, B = −K DH P Aᵀ, A = I − K H.
+        let a_mat = &mut self.a;
+        mul(gain, h, a_mat, nx, m, nx);
+        for (idx, val) in a_mat.iter_mut().enumerate() {
+            *val = if idx % (nx + 1) == 0 {
+                1.0 - *val
+            } else {
+                -*val
+            };
+        }
+        // G = K DH (nx × nx × nθ), B[i] = −(A P) G[i] (P Aᵀ = (A P)ᵀ).
+        mul(gain, dh, &mut self.da, nx, m, nx * nt);
+        mul(a_mat, p, &mut self.ap, nx, nx, nx);
+        for i in 0..nx {
+            let r = i * nx * nt..(i + 1) * nx * nt;
+            mul(
+                &self.ap,
+                &self.da[r.clone()],
+                &mut self.b[r.clone()],
+                nx,
+                nx,
+                nt,
+            );
+            for val in &mut self.b[r] {
+                *val = -*val;
+            }
+        }
+        congruence(&self.a, &self.dpp, &mut self.dpf, &mut self.z, nx, nt);
+        add_symmetric_part(&mut self.dpf, &self.b, nx, nt);
+        Ok(())
+    }
+
+    /// The products of `[DΦ DΓ]` the covariance recursion needs, so that the stage tangents
+    /// carry `nc` columns instead of `nx + nu`: `M = [P⁺ Φᵀ; Q_u Γᵀ]` (then
+    /// `[DΦ DΓ] M = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ`), with the backward pass also `[P⁺; 0]` (for `DΦ P⁺`).
+    fn project(&mut self, est: &Estimate, k: usize, backward: bool) {
+        let (nx, nu) = (self.nx, self.nu);
+        let nc = if backward { 2 * nx } else { nx };
+        self.nc = nc;
+        let phi = est.phi(k);
+        let gamma = est.gamma(k);
+        let pf = est.p_filtered(k);
+        // P⁺ Φᵀ = (Φ P⁺)ᵀ
+        mul(phi, pf, &mut self.ap, nx, nx, nx);
+        let m = &mut self.proj[..(nx + nu) * nc];
+        m.fill(0.0);
+        for l in 0..nx {
+            for j in 0..nx {
+                m[l * nc + j] = self.ap[j * nx + l];
+            }
+            if backward {
+                m[l * nc + nx..(l + 1) * nc].copy_from_slice(&pf[l * nx..(l + 1) * nx]);
+            }
+        }
+        for l in 0..nu {
+            for j in 0..nx {
+                m[(nx + l) * nc + j] = self.var_u[l] * gamma[j * nu + l];
+            }
+        }
+        // M_uᵀ
+        linalg::transpose(&m[nx * nc..], &mut self.mut_[..nc * nu], nu, nc);
+    }
+
+    /// `[DΦ DΓ] M` of the interval from `x` (the filtered state) along `(Dx⁺, E_p)`, into `dj`
+    /// (see [`Self::project`]), through the stages: `δdk_i M = δA_i (D_i M) + c_i A_i (δdk_{i−1}
+    /// M) + δB_i M_u`.
+    fn stage_tangents<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        x: &[f64],
+        u0: &[f64],
+        u1: &[f64],
+        pr: &Problem,
+        h: f64,
+    ) -> Result<(), &'static str> {
+        let (nx, nu, np, nt) = (self.nx, self.nu, self.np, self.nt);
+        let nq = nx + nu;
+        self.dj.fill(0.0);
+        for stage in 0..4 {
+            let c = OFFSET[stage] * h;
+            // Base stage point and D = ∂xs/∂(x, w) = [I 0] + c dk_{i−1}.
+            self.d.fill(0.0);
+            if stage == 0 {
+                self.xs.copy_from_slice(x);
+            } else {
+                for ((xs, x), kp) in self.xs.iter_mut().zip(x).zip(&self.kprev) {
+                    *xs = x + c * kp;
+                }
+                for (d, k) in self.d.iter_mut().zip(&self.dk_base_prev) {
+                    *d = c * k;
+                }
+            }
+            for i in 0..nx {
+                self.d[i * nq + i] += 1.0;
+            }
+            for j in 0..nu {
+                self.us[j] = match stage {
+                    0 => u0[j],
+                    3 => u1[j],
+                    _ => 0.5 * (u0[j] + u1[j]),
+                };
+            }
+            let at = Point {
+                x: &self.xs,
+                u: &self.us,
+                p: pr.p,
+                c: pr.c,
+            };
+            if self.use_step {
+                model.step(
+                    &at,
+                    StepOutputs {
+                        f: &mut self.f,
+                        g: &mut self.g,
+                        dfdx: &mut self.fx,
+                        dfdu: &mut self.fu,
+                        dfdp: &mut self.fp,
+                        dgdx: &mut self.gx,
+                        dgdp: &mut self.gp,
+                    },
+                );
+            } else {
+                model.f(&at, &mut self.f);
+                model.dfdx(&at, &mut self.fx);
+                model.dfdu(&at, &mut self.fu);
+                model.dfdp(&at, &mut self.fp);
+            }
+            model.d2fdxdx(&at, &mut self.txx);
+            model.d2fdxdp(&at, &mut self.txp);
+            model.d2fdudx(&at, &mut self.tux);
+            model.d2fdudp(&at, &mut self.tup);
+            // δxs = Dx⁺ + c δk_{i−1}
+            self.dxs.copy_from_slice(&self.dxf);
+            if stage > 0 {
+                for (d, k) in self.dxs.iter_mut().zip(&self.dkv_prev) {
+                    *d += c * k;
+                }
+            }
+            // δk = A δxs + C E_p
+            mul(&self.fx, &self.dxs, &mut self.dkv, nx, nx, nt);
+            for i in 0..nx {
+                for l in 0..np {
+                    self.dkv[i * nt + nx + l] += self.fp[i * np + l];
+                }
+            }
+            // δA = T^xx δxs + T^xp E_p, δB = T^ux δxs + T^up E_p
+            mul(&self.txx, &self.dxs, &mut self.dfx, nx * nx, nx, nt);
+            mul(&self.tux, &self.dxs, &mut self.dfu, nx * nu, nx, nt);
+            for row in 0..nx * nx {
+                for l in 0..np {
+                    self.dfx[row * nt + nx + l] += self.txp[row * np + l];
+                }
+            }
+            for row in 0..nx * nu {
+                for l in 0..np {
+                    self.dfu[row * nt + nx + l] += self.tup[row * np + l];
+                }
+            }
+            // δdk M [i] = (D M)ᵀ δA[i] + M_uᵀ δB[i] (+ c A (δdk_{i−1} M))
+            let nc = self.nc;
+            let proj = &self.proj[..nq * nc];
+            mul(&self.d, proj, &mut self.tmp[..nx * nc], nx, nq, nc);
+            linalg::transpose(&self.tmp[..nx * nc], &mut self.dmt[..nc * nx], nx, nc);
+            for i in 0..nx {
+                let out = &mut self.ddk[i * nc * nt..(i + 1) * nc * nt];
+                mul(
+                    &self.dmt[..nc * nx],
+                    &self.dfx[i * nx * nt..(i + 1) * nx * nt],
+                    out,
+                    nc,
+                    nx,
+                    nt,
+                );
+                mul_add(
+                    &self.mut_[..nc * nu],
+                    &self.dfu[i * nu * nt..(i + 1) * nu * nt],
+                    out,
+                    nc,
+                    nu,
+                    nt,
+                    1.0,
+                );
+            }
+            if stage > 0 {
+                mul_add(
+                    &self.fx,
+                    &self.ddk_prev[..nx * nc * nt],
+                    &mut self.ddk[..nx * nc * nt],
+                    nx,
+                    nx,
+                    nc * nt,
+                    c,
+                );
+            }
+            let wgt = WEIGHT[stage];
+            for (s, d) in self.dj.iter_mut().zip(&self.ddk).take(nx * self.nc * nt) {
+                *s += wgt * d;
+            }
+            // Base stage derivative dk = A D + [0 B] for the next stage.
+            mul(&self.fx, &self.d, &mut self.dk_base, nx, nx, nq);
+            for i in 0..nx {
+                for j in 0..nu {
+                    self.dk_base[i * nq + nx + j] += self.fu[i * nu + j];
+                }
+            }
+            std::mem::swap(&mut self.kprev, &mut self.f);
+            std::mem::swap(&mut self.dk_base_prev, &mut self.dk_base);
+            std::mem::swap(&mut self.dkv_prev, &mut self.dkv);
+            std::mem::swap(&mut self.ddk_prev, &mut self.ddk);
+        }
+        let h6 = h / 6.0;
+        let dj = &mut self.dj[..nx * self.nc * nt];
+        for v in dj.iter_mut() {
+            *v *= h6;
+        }
+        // A non-finite model value or second derivative anywhere in the stages ends up here.
+        if all_finite(dj) && all_finite(&self.dkv_prev) {
+            Ok(())
+        } else {
+            Err("model second derivatives at an RK4 stage, or their sensitivities")
+        }
+    }
+
+    /// Prediction from `k` to `k + 1`: `Dx_{k+1}`, `DP_{k+1}` (and `DK^s_k` when stored).
+    fn predict(&mut self, est: &Estimate, k: usize, backward: bool) {
+        let (nx, np, nt) = (self.nx, self.np, self.nt);
+        let phi = est.phi(k);
+        let dxdp = est.dxdp(k);
+        // Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
+        mul(phi, &self.dxf, &mut self.dxp, nx, nx, nt);
+        for i in 0..nx {
+            for l in 0..np {
+                self.dxp[i * nt + nx + l] += dxdp[i * np + l];
+            }
+        }
+        // B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ: the first nx columns of [DΦ DΓ] M.
+        let nc = self.nc;
+        for i in 0..nx {
+            for j in 0..nx {
+                let src = &self.dj[(i * nc + j) * nt..(i * nc + j + 1) * nt];
+                self.b[(i * nx + j) * nt..(i * nx + j + 1) * nt].copy_from_slice(src);
+            }
+        }
+        congruence(phi, &self.dpf, &mut self.dpp, &mut self.z, nx, nt);
+        add_symmetric_part(&mut self.dpp, &self.b, nx, nt);
+        if backward {
+            self.smoother_gain_tangent(est, k);
+        }
+    }
+
+    /// `DK^s_k = (DP⁺ Φᵀ + P⁺ DΦᵀ − K^s DP_{k+1}) P_{k+1|k}⁻¹`, stored for the backward pass.
+    fn smoother_gain_tangent(&mut self, est: &Estimate, k: usize) {
+        let (nx, nt) = (self.nx, self.nt);
+        let phi = est.phi(k);
+        let ks = est.smoother_gain(k);
+        let x = &mut self.xks;
+        for i in 0..nx {
+            let r = i * nx * nt..(i + 1) * nx * nt;
+            mul(phi, &self.dpf[r.clone()], &mut x[r], nx, nx, nt);
+        }
+        // P⁺ DΦᵀ: entry (i, j) is (DΦ P⁺)_(j, i), the last nx columns of [DΦ DΓ] M.
+        let nc = self.nc;
+        for i in 0..nx {
+            for j in 0..nx {
+                let src = &self.dj[(j * nc + nx + i) * nt..(j * nc + nx + i + 1) * nt];
+                for (x, v) in x[(i * nx + j) * nt..(i * nx + j + 1) * nt]
+                    .iter_mut()
+                    .zip(src)
+                {
+                    *x += v;
+                }
+            }
+        }
+        mul_add(ks, &self.dpp, x, nx, nx, nx * nt, -1.0);
+        self.ppinv.fill(0.0);
+        for i in 0..nx {
+            self.ppinv[i * nx + i] = 1.0;
+        }
+        linalg::chol_solve(est.p_predicted_cholesky(k + 1), nx, &mut self.ppinv, nx);
+        // DK^s_k = X P⁻¹ only multiplies e = x^s_{k+1} − x_{k+1|k} (known: the base run is
+        // smoothed already), so c_k += DK^s_k e − K^s_k Dx_{k+1|k}.
+        for ((e, s), p) in self
+            .ev
+            .iter_mut()
+            .zip(est.x_smoothed(k + 1))
+            .zip(est.x_predicted(k + 1))
+        {
+            *e = s - p;
+        }
+        let pe = &mut self.white[..nx];
+        for (t, pt) in pe.iter_mut().enumerate() {
+            *pt = (0..nx).map(|j| self.ppinv[t * nx + j] * self.ev[j]).sum();
+        }
+        let c = &mut self.stored[k * nx * nt..(k + 1) * nx * nt];
+        for i in 0..nx {
+            for (j, pj) in pe.iter().enumerate() {
+                let xr = &x[(i * nx + j) * nt..(i * nx + j + 1) * nt];
+                for (cv, xv) in c[i * nt..(i + 1) * nt].iter_mut().zip(xr) {
+                    *cv += pj * xv;
+                }
+            }
+        }
+        mul_add(ks, &self.dxp, c, nx, nx, nt, -1.0);
+    }
+
+    /// RTS tangent pass from the stored `Dx⁺`, `DK^s`.
+    fn backward<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        pr: &Problem,
+        est: &Estimate,
+        visit: &mut dyn TangentVisitor,
+    ) -> Result<(), SmootherError> {
+        let (nx, nu, np, ny, nt) = (self.nx, self.nu, self.np, self.ny, self.nt);
+        let n = est.len();
+        let blk = nx * nt;
+        for k in (0..n).rev() {
+            self.dxs_k
+                .copy_from_slice(&self.stored[k * blk..(k + 1) * blk]);
+            if k + 1 < n {
+                mul_add(
+                    est.smoother_gain(k),
+                    &self.dxs_next,
+                    &mut self.dxs_k,
+                    nx,
+                    nx,
+                    nt,
+                    1.0,
+                );
+            }
+            let mask = est.observed(k);
+            let m = mask.count_ones() as usize;
+            if m > 0 {
+                let at = Point {
+                    x: est.x_smoothed(k),
+                    u: &pr.u[k * nu..(k + 1) * nu],
+                    p: pr.p,
+                    c: pr.c,
+                };
+                model.dgdx(&at, &mut self.gx);
+                model.dgdp(&at, &mut self.gp);
+                if !(all_finite(&self.gx) && all_finite(&self.gp)) {
+                    return Err(SmootherError::NonFinite {
+                        what: "output Jacobian at the smoothed state",
+                        k,
+                        t: pr.t[k],
+                    });
+                }
+                for (r, i) in (0..ny).filter(|i| mask >> i & 1 == 1).enumerate() {
+                    let out = &mut self.dres[r * nt..(r + 1) * nt];
+                    mul(&self.gx[i * nx..(i + 1) * nx], &self.dxs_k, out, 1, nx, nt);
+                    for l in 0..np {
+                        out[nx + l] += self.gp[i * np + l];
+                    }
+                    for v in out.iter_mut() {
+                        *v = -*v;
+                    }
+                }
+            }
+            visit.smoothed(k, &self.dxs_k, &self.dres[..m * nt]);
+            std::mem::swap(&mut self.dxs_next, &mut self.dxs_k);
+        }
+        Ok(())
+    }
+}
