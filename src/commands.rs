@@ -13,8 +13,17 @@
 //!   smoother. The smoother covariance alone (`state_std`) ignores that θ̂ is itself uncertain and
 //!   is overconfident wherever the attitude depends on the estimated biases (all of the flight).
 //! - `params.json`: θ̂ under the names of [`PARAMETERS`], the initial attitude converted to
-//!   degrees (value and σ), the others in the model's units; `rel_std` = σ/|θ̂|.
+//!   degrees (value and σ), the others in the model's units; `rel_std` = σ/|θ̂|. For the
+//!   initial attitude `rel_std` is not meaningful: roll and yaw start near 0 in the in-run
+//!   track, so σ/|θ̂| is huge for any σ; read their `std` (degrees), as the report shows them.
 //! - `report.svg`: the paper's Figure 2 panels (and Figure 1 when a truth file is present).
+//!
+//! # Session recordings
+//! Without a phases file a recording may hold several jumps (the sensor left running through a
+//! training session): the detector splits it (`split_jumps`), and each jump is estimated on its
+//! own samples, on the recording's time axis, into `jump-01/`, `jump-02/`, … of the output
+//! folder. The jumps are independent: one that fails is reported and the others are written. A
+//! recording of one jump is written into the output folder itself, as with a phases file.
 //!
 //! Each file is written atomically, and only after every check passed, so a failing run never
 //! leaves a half-written or partial set of outputs from that run.
@@ -26,8 +35,8 @@ mod estimate;
 pub use batch::{BatchOptions, Shard, batch};
 pub use demo::{DemoOptions, demo};
 pub use estimate::{
-    EstimateOptions, Estimated, SINGULAR_PITCH_MARGIN_DEG, detect_phases, estimate_recording,
-    parse_bound, parse_cost, parse_sensitivities,
+    DetectedJump, EstimateOptions, Estimated, JumpOutcome, Outcome, SINGULAR_PITCH_MARGIN_DEG,
+    detect_jumps, estimate_recording, parse_bound, parse_cost, parse_sensitivities,
 };
 
 pub use crate::formats::output::PARAMETERS;

@@ -32,6 +32,11 @@ enum Command {
         /// Jumps per athlete.
         #[arg(long, default_value_t = 2)]
         jumps: u32,
+        /// Instead of one recording per jump, one session recording per athlete and ski holding
+        /// N jumps (the sensor left running, with walking between the jumps), without phases
+        /// files: `estimate` and `batch` detect the jumps and split the recordings.
+        #[arg(long, value_name = "N", conflicts_with = "jumps", value_parser = clap::value_parser!(u32).range(1..))]
+        session_jumps: Option<u32>,
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Date of the camp (YYYY-MM-DD), for the World Magnetic Model.
@@ -42,7 +47,8 @@ enum Command {
         hill: Option<String>,
     },
     /// Estimate the attitude and the sensor errors of one recording (one ski of one jump):
-    /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg.
+    /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg. Without --phases, a
+    /// recording of several jumps is split and each jump written to OUT/jump-01/, OUT/jump-02/, …
     Estimate {
         /// Recording CSV (time_s, gyro_*, acc_*, mag_* columns).
         recording: std::path::PathBuf,
@@ -118,14 +124,16 @@ enum Command {
         jobs: Option<usize>,
     },
     /// Detect the phases of a recording (in-run, transition, table, take-off, static windows)
-    /// and print them as a phases TOML, for review and editing.
+    /// and print them as a phases TOML, for review and editing. A recording of several jumps
+    /// gives one phases TOML per jump.
     Phases {
         /// Recording CSV.
         recording: std::path::PathBuf,
         /// A catalogue key or a hill TOML (for γ and α).
         #[arg(long)]
         hill: String,
-        /// Write the phases TOML here instead of printing it.
+        /// Write the phases TOML here instead of printing it; for a recording of several jumps,
+        /// one file per jump, numbered before the extensions (p.phases.toml → p-01.phases.toml, …).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
         /// Unit of the gyro columns: rad/s or deg/s.
@@ -220,6 +228,53 @@ fn describe(m: &dyn Model) -> String {
     s
 }
 
+/// `path` with `-NN` (`number`, 1-based) before its extensions: `p.phases.toml` →
+/// `p-02.phases.toml`, so that the numbered files of a session keep the phases-file suffix.
+fn numbered(path: &std::path::Path, number: usize) -> std::path::PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    // The first dot that does not start the name (a hidden file's).
+    let cut = name
+        .char_indices()
+        .skip(1)
+        .find(|&(_, c)| c == '.')
+        .map_or(name.len(), |(i, _)| i);
+    path.with_file_name(format!("{}-{number:02}{}", &name[..cut], &name[cut..]))
+}
+
+/// Prints what `estimate` wrote for one jump of `recording` (`jump`: which of a session), its
+/// warnings on stderr.
+fn report_estimate(
+    recording: &std::path::Path,
+    jump: Option<&str>,
+    e: &telemark::commands::Estimated,
+    out: &std::path::Path,
+) {
+    use telemark::formats::output::Status;
+    let of_jump = jump.map_or_else(String::new, |j| format!("{j}: "));
+    for w in &e.warnings {
+        eprintln!("warning: {of_jump}{w}");
+    }
+    let what = match jump {
+        None => recording.display().to_string(),
+        Some(j) => format!("{}: {j}", recording.display()),
+    };
+    println!(
+        "{what}: {} after {} iterations (cost {:.3}); wrote attitude.csv, params.json, report.svg to {}",
+        e.status.as_str(),
+        e.params.iterations,
+        e.params.cost,
+        out.display()
+    );
+    if e.status == Status::NotConverged {
+        eprintln!(
+            "warning: {of_jump}not converged: params.json has `converged: false` and the best iterate"
+        );
+    }
+}
+
 /// Errors are printed as one line with their causes, never as a backtrace.
 fn main() -> std::process::ExitCode {
     match run(Cli::parse()) {
@@ -254,6 +309,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
             athletes,
             jumps,
+            session_jumps,
             seed,
             date,
             hill,
@@ -267,16 +323,24 @@ fn run(cli: Cli) -> Result<()> {
             let spec = CampSpec {
                 athletes,
                 jumps,
+                session_jumps,
                 seed,
                 date: parse_date(&date)?,
                 hill,
             };
             let written = write_camp(&out, &spec)?;
-            println!(
-                "wrote {} recordings, their phases and truth, and camp.toml to {}",
-                written.len(),
-                out.display()
-            );
+            match session_jumps {
+                None => println!(
+                    "wrote {} recordings, their phases and truth, and camp.toml to {}",
+                    written.len(),
+                    out.display()
+                ),
+                Some(n) => println!(
+                    "wrote {} session recordings of {n} jumps each, their truth, and camp.toml to {}",
+                    written.len(),
+                    out.display()
+                ),
+            }
         }
         Command::Phases {
             recording,
@@ -285,7 +349,7 @@ fn run(cli: Cli) -> Result<()> {
             gyro_unit,
             mag_unit,
         } => {
-            use telemark::commands::detect_phases;
+            use telemark::commands::detect_jumps;
             use telemark::formats::{hill::resolve_hill, phases::write_phases, recording};
             let units = recording::Units {
                 gyro: gyro_unit.parse()?,
@@ -293,16 +357,42 @@ fn run(cli: Cli) -> Result<()> {
             };
             let hill = resolve_hill(&hill)?;
             let rec = recording::load_recording(&recording, units)?;
-            let (phases, notes) = detect_phases(&rec, &hill)?;
-            for note in &notes {
-                eprintln!("{}: {note}", recording.display());
-            }
-            match out {
-                Some(path) => {
-                    write_phases(&path, &phases)?;
-                    eprintln!("wrote {}", path.display());
+            let jumps = detect_jumps(&rec, &hill)?;
+            let several = jumps.len() > 1;
+            for (i, jump) in jumps.iter().enumerate() {
+                let which = if several {
+                    format!("jump {} of {}: ", i + 1, jumps.len())
+                } else {
+                    String::new()
+                };
+                for note in &jump.notes {
+                    eprintln!("{}: {which}{note}", recording.display());
                 }
-                None => print!("{}", toml::to_string(&phases)?),
+                match &out {
+                    Some(path) => {
+                        let path = if several {
+                            numbered(path, i + 1)
+                        } else {
+                            path.clone()
+                        };
+                        write_phases(&path, &jump.phases)?;
+                        eprintln!("wrote {}", path.display());
+                    }
+                    None => {
+                        if several {
+                            println!(
+                                "# jump {} of {}: samples {}-{} ({:.2}-{:.2} s)",
+                                i + 1,
+                                jumps.len(),
+                                jump.samples.start,
+                                jump.samples.end - 1,
+                                rec.time[jump.samples.start],
+                                rec.time[jump.samples.end - 1]
+                            );
+                        }
+                        print!("{}", toml::to_string(&jump.phases)?);
+                    }
+                }
             }
         }
         Command::Hills { key } => print!("{}", hills(key.as_deref())?),
@@ -321,11 +411,11 @@ fn run(cli: Cli) -> Result<()> {
             max_iterations,
         } => {
             use telemark::commands::{
-                EstimateOptions, estimate_recording, parse_bound, parse_cost, parse_sensitivities,
+                EstimateOptions, Outcome, estimate_recording, parse_bound, parse_cost,
+                parse_sensitivities,
             };
             use telemark::formats::field::{parse_date, parse_mag_override};
             use telemark::formats::hill::resolve_hill;
-            use telemark::formats::output::Status;
             use telemark::formats::recording::Units;
             // Argument mistakes first, before any file is read.
             let sensitivities = parse_sensitivities(&sensitivities)?;
@@ -345,22 +435,43 @@ fn run(cli: Cli) -> Result<()> {
                     .collect::<Result<_>>()?,
                 max_iterations,
             };
-            let e = estimate_recording(&recording, phases.as_deref(), &opts, &out)?;
-            for w in &e.warnings {
-                eprintln!("warning: {w}");
-            }
-            println!(
-                "{}: {} after {} iterations (cost {:.3}); wrote attitude.csv, params.json, report.svg to {}",
-                recording.display(),
-                e.status.as_str(),
-                e.params.iterations,
-                e.params.cost,
-                out.display()
-            );
-            if e.status == Status::NotConverged {
-                eprintln!(
-                    "warning: not converged: params.json has `converged: false` and the best iterate"
-                );
+            match estimate_recording(&recording, phases.as_deref(), &opts, &out)? {
+                Outcome::Single(e) => report_estimate(&recording, None, &e, &out),
+                Outcome::Session(jumps) => {
+                    println!(
+                        "{}: {} jumps (take-offs at {})",
+                        recording.display(),
+                        jumps.len(),
+                        jumps
+                            .iter()
+                            .map(|j| format!("{:.2} s", j.takeoff))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    );
+                    let mut failed = Vec::new();
+                    for j in &jumps {
+                        let label = j.label();
+                        match &j.result {
+                            Ok(e) => report_estimate(&recording, Some(&label), e, &j.out_dir),
+                            Err(err) => {
+                                println!(
+                                    "{}: {label}: failed; nothing written to {}",
+                                    recording.display(),
+                                    j.out_dir.display()
+                                );
+                                failed.push(format!("{}: {err:#}", j.label()));
+                            }
+                        }
+                    }
+                    if !failed.is_empty() {
+                        bail!(
+                            "{} of {} jumps failed: {}",
+                            failed.len(),
+                            jumps.len(),
+                            failed.join("; ")
+                        );
+                    }
+                }
             }
         }
         Command::Batch {
@@ -378,9 +489,21 @@ fn run(cli: Cli) -> Result<()> {
                 max_iterations,
             };
             let o = batch(&manifest, &out, &opts)?;
+            // Session recordings give one estimate per jump.
+            let (what, noun) = if o.items.len() == o.recordings {
+                (format!("{} recordings", o.recordings), "recordings")
+            } else {
+                (
+                    format!(
+                        "{} estimates from {} recordings",
+                        o.items.len(),
+                        o.recordings
+                    ),
+                    "estimates",
+                )
+            };
             println!(
-                "{} recordings: {} ok, {} not converged, {} failed; summary in {}",
-                o.items.len(),
+                "{what}: {} ok, {} not converged, {} failed; summary in {}",
                 o.count(Status::Ok),
                 o.count(Status::NotConverged),
                 o.failed(),
@@ -388,7 +511,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             if o.failed() > 0 {
                 bail!(
-                    "{} of {} recordings failed (see {})",
+                    "{} of {} {noun} failed (see {})",
                     o.failed(),
                     o.items.len(),
                     o.summary_path.display()

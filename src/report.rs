@@ -2,9 +2,11 @@
 //!
 //! The panels follow the paper's Figure 2 — (a) the Euler angles with their ±1σ band, the
 //! pseudo attitude measurements, the phase boundaries and the static windows; (b) estimated vs
-//! measured magnetometer; (c) the gyroscope corrected by the estimated bias; (d) the relative
-//! standard deviation of the parameters — and, when the truth is known (simulated data), its
-//! Figure 1: (e) estimated vs true angles and (f) the error with the ±1σ band.
+//! measured magnetometer; (c) the gyroscope corrected by the estimated bias; (d) the standard
+//! deviation of the parameters, relative for the sensor parameters as in the paper but in
+//! degrees for the initial attitude (its roll and yaw are near 0, so σ/|θ̂| would be huge for any
+//! σ) — and, when the truth is known (simulated data), its Figure 1: (e) estimated vs true
+//! angles and (f) the error with the ±1σ band.
 //!
 //! Long recordings are reduced per pixel column before drawing (the first, lowest, highest
 //! and last sample of every column), so the figure looks the same as drawing every sample but
@@ -48,7 +50,10 @@ pub struct ReportData<'a> {
     pub mag_estimated: &'a [[f64; 3]],
     /// Gyroscope minus the estimated bias, rad/s.
     pub gyro_corrected: &'a [[f64; 3]],
-    /// Parameter name and relative σ (a fraction; `None`: no Cramér-Rao bound).
+    /// Initial-attitude parameter name and σ in degrees (`None`: no Cramér-Rao bound). Shown
+    /// absolute: roll and yaw start near 0, where a relative σ means nothing.
+    pub initial_attitude_std_deg: &'a [(String, Option<f64>)],
+    /// Sensor parameter name and relative σ (a fraction; `None`: no Cramér-Rao bound).
     pub parameters: &'a [(String, Option<f64>)],
     /// Simulated true attitude, degrees, if known.
     pub truth_deg: Option<&'a [[f64; 3]]>,
@@ -142,7 +147,10 @@ const TITLE_A: &str =
     "(a) Euler angles: estimate ± 1σ, pseudo attitude measurements, phases, static windows";
 const TITLE_B: &str = "(b) Magnetometer: estimated vs measured";
 const TITLE_C: &str = "(c) Gyroscope corrected by the estimated bias";
-const TITLE_D: &str = "(d) Relative standard deviation of the parameters (Cramér-Rao bound)";
+const TITLE_D: &str = "(d) σ of the initial attitude";
+const TITLE_D_SENSOR: &str = "Relative σ of the sensor parameters (Cramér-Rao bounds)";
+/// Share of panel (d)'s width for the initial attitude's three bars.
+const ATTITUDE_SIGMA_SHARE: f64 = 0.3;
 const TITLE_E: &str = "(e) Estimated vs true Euler angles";
 const TITLE_F: &str =
     "(f) Attitude error (estimate − truth, wrapped to ±180°) and the ±1σ band around zero";
@@ -152,6 +160,7 @@ const LEGEND_PSEUDO: &str = "pseudo measurement";
 const LEGEND_STATIC: &str = "static window";
 const LEGEND_PHASE: &str = "phase boundary";
 const LEGEND_REL_STD: &str = "relative σ";
+const LEGEND_STD_DEG: &str = "σ [°]";
 const LEGEND_NO_BOUND: &str = "no bound (singular)";
 
 fn dark(k: usize) -> RGBColor {
@@ -310,8 +319,10 @@ fn draw(root: &Area, data: &ReportData, layout: &Layout) -> DrawResult {
         &gyro,
     )?;
 
-    // (d) relative σ.
-    draw_parameters(&areas[6], data.parameters)?;
+    // (d) σ: the initial attitude in degrees, the sensor parameters relative.
+    let (left, right) = areas[6].split_horizontally((WIDTH as f64 * ATTITUDE_SIGMA_SHARE) as u32);
+    draw_sigmas(&left, data.initial_attitude_std_deg, Sigmas::Degrees)?;
+    draw_sigmas(&right, data.parameters, Sigmas::Relative)?;
 
     if let Some(truth) = data.truth_deg {
         let n = data.time.len();
@@ -664,22 +675,76 @@ fn draw_legend(area: &Area, plot: (Range<i32>, Range<i32>), entries: &Legend) ->
     Ok(())
 }
 
-fn draw_parameters(area: &Area, parameters: &[(String, Option<f64>)]) -> DrawResult {
-    // Relative σ in percent; `None` for no bound (also a non-finite or negative value).
-    let pct: Vec<Option<f64>> = parameters
+/// How a bar chart of panel (d) shows its σ.
+#[derive(Clone, Copy, PartialEq)]
+enum Sigmas {
+    /// Absolute, degrees: the initial attitude.
+    Degrees,
+    /// Relative (given as fractions, drawn in percent): the sensor parameters.
+    Relative,
+}
+
+impl Sigmas {
+    fn caption(self) -> &'static str {
+        match self {
+            Sigmas::Degrees => TITLE_D,
+            Sigmas::Relative => TITLE_D_SENSOR,
+        }
+    }
+    fn axis(self) -> &'static str {
+        match self {
+            Sigmas::Degrees => "σ [°] (log)",
+            Sigmas::Relative => "relative σ [%] (log)",
+        }
+    }
+    fn legend(self) -> &'static str {
+        match self {
+            Sigmas::Degrees => LEGEND_STD_DEG,
+            Sigmas::Relative => LEGEND_REL_STD,
+        }
+    }
+    /// The drawn value of a given σ.
+    fn scale(self) -> f64 {
+        match self {
+            Sigmas::Degrees => 1.0,
+            Sigmas::Relative => 100.0,
+        }
+    }
+    fn label(self, v: f64) -> String {
+        match self {
+            Sigmas::Degrees => fmt_significant(v, "°"),
+            Sigmas::Relative => fmt_significant(v, "%"),
+        }
+    }
+    /// Right margin: the sensor chart keeps the legend column of the time charts above it; the
+    /// narrow attitude chart needs only room for its own short legend.
+    fn margin_right(self) -> i32 {
+        match self {
+            Sigmas::Degrees => 150,
+            Sigmas::Relative => LEGEND_W,
+        }
+    }
+}
+
+fn draw_sigmas(area: &Area, parameters: &[(String, Option<f64>)], kind: Sigmas) -> DrawResult {
+    // The drawn values; `None` for no bound (also a non-finite or negative value).
+    let values: Vec<Option<f64>> = parameters
         .iter()
-        .map(|(_, r)| r.filter(|v| v.is_finite() && *v >= 0.0).map(|v| 100.0 * v))
+        .map(|(_, r)| {
+            r.filter(|v| v.is_finite() && *v >= 0.0)
+                .map(|v| kind.scale() * v)
+        })
         .collect();
-    let (lo, hi) = log_range(pct.iter().flatten().copied());
+    let (lo, hi) = log_range(values.iter().flatten().copied());
     let n = parameters.len().max(1) as u32;
     let mut chart = ChartBuilder::on(area)
         .margin_left(10)
         .margin_top(6)
-        .margin_right(LEGEND_W)
+        .margin_right(kind.margin_right())
         .y_label_area_size(Y_LABEL_W)
         .x_label_area_size(44)
         .caption(
-            TITLE_D,
+            kind.caption(),
             (FONT, CAPTION_PT).into_font().style(FontStyle::Bold),
         )
         .build_cartesian_2d((0u32..n - 1).into_segmented(), (lo..hi).log_scale())?;
@@ -704,13 +769,13 @@ fn draw_parameters(area: &Area, parameters: &[(String, Option<f64>)]) -> DrawRes
         .disable_x_mesh()
         .x_labels(n as usize + 1)
         .x_label_formatter(&names)
-        .y_label_formatter(&|v| fmt_pct(*v))
+        .y_label_formatter(&|v| kind.label(*v))
         .x_label_style((FONT, name_pt))
         .y_label_style((FONT, LABEL_PT))
         .axis_desc_style((FONT, DESC_PT))
         .light_line_style(WHITE.mix(0.0))
         .bold_line_style(BLACK.mix(0.12))
-        .y_desc("relative σ [%] (log)")
+        .y_desc(kind.axis())
         .draw()?;
     if parameters.is_empty() {
         let style = (FONT, DESC_PT)
@@ -729,7 +794,7 @@ fn draw_parameters(area: &Area, parameters: &[(String, Option<f64>)]) -> DrawRes
         .color(&BLACK)
         .pos(Pos::new(HPos::Center, VPos::Bottom));
     let bar = BLUE_800.mix(0.8).filled();
-    let bars = pct.iter().enumerate().filter_map(|(i, v)| {
+    let bars = values.iter().enumerate().filter_map(|(i, v)| {
         v.map(|v| {
             let i = i as u32;
             let mut r = Rectangle::new(
@@ -744,44 +809,45 @@ fn draw_parameters(area: &Area, parameters: &[(String, Option<f64>)]) -> DrawRes
         })
     });
     chart.draw_series(bars)?;
-    let mut lg: Legend = vec![(LEGEND_REL_STD.into(), Symbol::Fill(bar))];
-    let labels: Vec<_> = pct
+    let mut lg: Legend = vec![(kind.legend().into(), Symbol::Fill(bar))];
+    let labels: Vec<_> = values
         .iter()
         .enumerate()
         .filter_map(|(i, v)| v.map(|v| (i as u32, v)))
         .map(|(i, v)| {
             EmptyElement::at((SegmentValue::CenterOf(i), v.clamp(lo, hi)))
-                + Text::new(fmt_pct(v), (0, -3), value_style.clone())
+                + Text::new(kind.label(v), (0, -3), value_style.clone())
         })
         .collect();
     for l in &labels {
         chart.plotting_area().draw(l)?;
     }
-    if pct.iter().any(Option::is_none) {
+    if values.iter().any(Option::is_none) {
         let unbounded = GREY_300.filled();
-        let unbounded_bars = pct
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| v.is_none())
-            .map(|(i, _)| {
-                let i = i as u32;
-                let mut r = Rectangle::new(
-                    [
-                        (SegmentValue::Exact(i), lo),
-                        (SegmentValue::Exact(i + 1), hi),
-                    ],
-                    unbounded,
-                );
-                r.set_margin(0, 0, 14, 14);
-                r
-            });
+        let unbounded_bars =
+            values
+                .iter()
+                .enumerate()
+                .filter(|(_, v)| v.is_none())
+                .map(|(i, _)| {
+                    let i = i as u32;
+                    let mut r = Rectangle::new(
+                        [
+                            (SegmentValue::Exact(i), lo),
+                            (SegmentValue::Exact(i + 1), hi),
+                        ],
+                        unbounded,
+                    );
+                    r.set_margin(0, 0, 14, 14);
+                    r
+                });
         chart.draw_series(unbounded_bars)?;
         lg.push((LEGEND_NO_BOUND.into(), Symbol::Fill(unbounded)));
         let note_style = (FONT, LABEL_PT)
             .into_font()
             .color(&GREY_800)
             .pos(Pos::new(HPos::Center, VPos::Center));
-        for (i, _) in pct.iter().enumerate().filter(|(_, v)| v.is_none()) {
+        for (i, _) in values.iter().enumerate().filter(|(_, v)| v.is_none()) {
             chart.plotting_area().draw(&Text::new(
                 "no bound",
                 (SegmentValue::CenterOf(i as u32), (lo * hi).sqrt()),
@@ -827,7 +893,7 @@ fn y_range(values: impl Iterator<Item = f64>, band: impl Iterator<Item = f64>) -
     lo - pad..hi + pad
 }
 
-/// The log axis range for percentages: whole decades around the finite positive values, with
+/// The log axis range of a bar chart: whole decades around the finite positive values, with
 /// room above the highest bar for its label.
 fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let Some((lo, hi)) = finite_min_max(values.filter(|v| *v > 0.0)) else {
@@ -842,13 +908,13 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo, hi.max(lo * 10.0) * 2.0)
 }
 
-/// A percentage with two significant digits.
-fn fmt_pct(v: f64) -> String {
+/// A value with two significant digits and its unit (`%` or `°`).
+fn fmt_significant(v: f64, unit: &str) -> String {
     if v <= 0.0 || !v.is_finite() {
-        return format!("{v}%");
+        return format!("{v}{unit}");
     }
     let decimals = (1 - v.log10().floor() as i32).clamp(0, 8) as usize;
-    format!("{v:.decimals$}%")
+    format!("{v:.decimals$}{unit}")
 }
 
 /// Pixel column of `t` in `x` divided into `columns`.
@@ -1047,6 +1113,7 @@ mod tests {
         mag_measured: Vec<[f64; 3]>,
         mag_estimated: Vec<[f64; 3]>,
         gyro: Vec<[f64; 3]>,
+        initial_attitude: Vec<(String, Option<f64>)>,
         parameters: Vec<(String, Option<f64>)>,
         truth: Vec<[f64; 3]>,
     }
@@ -1117,14 +1184,20 @@ mod tests {
                     })
                 })
                 .collect();
-            let mut parameters: Vec<(String, Option<f64>)> = crate::formats::output::PARAMETERS
+            let names = crate::formats::output::PARAMETERS.map(|(name, _)| name.to_string());
+            let mut initial_attitude: Vec<(String, Option<f64>)> = names[..3]
                 .iter()
                 .enumerate()
-                .map(|(i, (name, _))| (name.to_string(), Some(0.002 * (i + 1) as f64)))
+                .map(|(i, name)| (name.clone(), Some(0.05 * (i + 1) as f64)))
                 .collect();
-            parameters[2].1 = None; // yaw0 unbounded
-            parameters[5].1 = Some(2.0); // 200 %
-            parameters[8].1 = Some(1e-6);
+            initial_attitude[2].1 = None; // yaw0 unbounded
+            let mut parameters: Vec<(String, Option<f64>)> = names[3..]
+                .iter()
+                .enumerate()
+                .map(|(i, name)| (name.clone(), Some(0.002 * (i + 1) as f64)))
+                .collect();
+            parameters[2].1 = Some(2.0); // 200 %
+            parameters[5].1 = Some(1e-6);
             Synthetic {
                 time,
                 attitude,
@@ -1140,6 +1213,7 @@ mod tests {
                 mag_measured,
                 mag_estimated,
                 gyro,
+                initial_attitude,
                 parameters,
                 truth,
             }
@@ -1157,6 +1231,7 @@ mod tests {
                 mag_measured: &self.mag_measured,
                 mag_estimated: &self.mag_estimated,
                 gyro_corrected: &self.gyro,
+                initial_attitude_std_deg: &self.initial_attitude,
                 parameters: &self.parameters,
                 truth_deg: truth.then_some(self.truth.as_slice()),
             }
@@ -1244,7 +1319,7 @@ mod tests {
             l.push(format!("{a} estimated"));
             l.push(format!("ω_{a} − bias"));
         }
-        l.extend([LEGEND_REL_STD, LEGEND_NO_BOUND].map(String::from));
+        l.extend([LEGEND_STD_DEG, LEGEND_REL_STD, LEGEND_NO_BOUND].map(String::from));
         if truth {
             for a in ANGLES {
                 l.push(format!("{a} truth"));
@@ -1275,7 +1350,15 @@ mod tests {
         write_report(&path, &s.data(true)).unwrap();
         let svg = std::fs::read_to_string(&path).unwrap();
         assert_well_formed(&svg);
-        for title in [TITLE_A, TITLE_B, TITLE_C, TITLE_D, TITLE_E, TITLE_F] {
+        for title in [
+            TITLE_A,
+            TITLE_B,
+            TITLE_C,
+            TITLE_D,
+            TITLE_D_SENSOR,
+            TITLE_E,
+            TITLE_F,
+        ] {
             assert!(has_text(&svg, title), "missing panel {title:?}");
         }
         for label in legend_labels(true) {
@@ -1284,15 +1367,19 @@ mod tests {
         for (mark, _) in &s.marks {
             assert!(has_text(&svg, mark), "missing phase label {mark:?}");
         }
-        for (name, _) in &s.parameters {
+        for (name, _) in s.initial_attitude.iter().chain(&s.parameters) {
             assert!(has_text(&svg, name), "missing parameter {name:?}");
         }
+        // The initial attitude's σ in degrees, the sensor parameters' relative σ in percent.
+        assert!(has_text(&svg, "0.10°"), "pitch0's σ label");
+        assert!(has_text(&svg, "200%"), "gyro_bias_z's relative σ label");
         for axis in [
             "time [s]",
             "roll [°]",
             "magnetic field [µT]",
             "angular rate [°/s]",
             "relative σ [%] (log)",
+            "σ [°] (log)",
             "roll error [°]",
         ] {
             assert!(has_text(&svg, axis), "missing axis label {axis:?}");
@@ -1312,7 +1399,7 @@ mod tests {
         let with = render_report(&s.data(true)).unwrap();
         let without = render_report(&s.data(false)).unwrap();
         assert_well_formed(&without);
-        for title in [TITLE_A, TITLE_B, TITLE_C, TITLE_D] {
+        for title in [TITLE_A, TITLE_B, TITLE_C, TITLE_D, TITLE_D_SENSOR] {
             assert!(has_text(&without, title), "missing panel {title:?}");
         }
         for title in [TITLE_E, TITLE_F] {
@@ -1442,6 +1529,7 @@ mod tests {
             mag_measured: &one,
             mag_estimated: &one,
             gyro_corrected: &zero,
+            initial_attitude_std_deg: &[],
             parameters: &[],
             truth_deg: Some(&one),
         };
@@ -1505,7 +1593,7 @@ mod tests {
             s.truth[i][2] = f64::NAN;
         }
         s.pseudo = vec![[f64::NAN; 3]; 1000];
-        s.parameters[0].1 = Some(f64::NAN);
+        s.initial_attitude[0].1 = Some(f64::NAN);
         s.parameters[1].1 = Some(f64::INFINITY);
         let svg = render_report(&s.data(true)).unwrap();
         assert_well_formed(&svg);
@@ -1553,10 +1641,11 @@ mod tests {
 
     #[test]
     fn percent_labels_and_log_range() {
-        assert_eq!(fmt_pct(0.42), "0.42%");
-        assert_eq!(fmt_pct(5.25), "5.2%");
-        assert_eq!(fmt_pct(42.0), "42%");
-        assert_eq!(fmt_pct(0.0001), "0.00010%");
+        assert_eq!(fmt_significant(0.42, "%"), "0.42%");
+        assert_eq!(fmt_significant(5.25, "%"), "5.2%");
+        assert_eq!(fmt_significant(42.0, "%"), "42%");
+        assert_eq!(fmt_significant(0.0001, "%"), "0.00010%");
+        assert_eq!(fmt_significant(0.123, "°"), "0.12°");
         let (lo, hi) = log_range([0.2, 1.0, 200.0].into_iter());
         assert_eq!(lo, 0.1);
         assert!(hi >= 1000.0);

@@ -5,7 +5,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use telemark_estimator::sim::{self, JumpConfig, Side};
+use nalgebra::Vector3;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rand_distr::StandardNormal;
+use telemark_estimator::sim::{self, JumpConfig, SensorErrors, Side};
 
 use crate::formats::field::{Date, field_ned};
 use crate::formats::hill::Hill;
@@ -20,7 +24,11 @@ use crate::formats::truth::{
 #[derive(Debug, Clone)]
 pub struct CampSpec {
     pub athletes: u32,
+    /// Jumps per athlete, one recording per jump and ski (unless `session_jumps`).
     pub jumps: u32,
+    /// Instead, one session recording per athlete and ski holding this many jumps: the sensor
+    /// left running through them, with walking and carrying between (see [`simulate_session`]).
+    pub session_jumps: Option<u32>,
     pub seed: u64,
     pub date: Date,
     pub hill: Hill,
@@ -70,9 +78,9 @@ fn phases_of(jump: &sim::SimulatedJump) -> Phases {
     }
 }
 
-fn truth_of(jump: &sim::SimulatedJump) -> TrueParameters {
-    let e = &jump.errors;
-    let a0 = jump.attitude[0].map(f64::to_degrees);
+/// The 12 true parameters: the sensor's errors and the attitude at the recording's first sample.
+fn truth_of(e: &SensorErrors, first_attitude: [f64; 3]) -> TrueParameters {
+    let a0 = first_attitude.map(f64::to_degrees);
     let mut parameters = Vec::with_capacity(12);
     let mut push = |name: &str, unit: &str, value: f64| {
         parameters.push(TrueParameter {
@@ -97,7 +105,8 @@ fn truth_of(jump: &sim::SimulatedJump) -> TrueParameters {
 }
 
 /// Writes `hill.toml`, `camp.toml` and per recording `<id>.csv`, `<id>.phases.toml`,
-/// `<id>.truth.csv` and `<id>.truth.json` into `out`.
+/// `<id>.truth.csv` and `<id>.truth.json` into `out`; session recordings
+/// (`a01-session-left`, …) get no phases file, since a phases file describes one jump.
 pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let field = field_ned(&spec.hill, spec.date)?;
@@ -120,17 +129,58 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         spec.seed, spec.date
     );
     let mut written = Vec::new();
+    if let Some(n) = spec.session_jumps {
+        let _ = writeln!(
+            manifest,
+            "# Session recordings of {n} jumps each (--session-jumps {n}): no phases files, so \
+             `telemark batch` detects the jumps and splits the recordings"
+        );
+        for athlete in 1..=spec.athletes {
+            for (side, ski) in [(Side::Left, "left"), (Side::Right, "right")] {
+                let configs: Vec<JumpConfig> = (1..=n)
+                    .map(|jump| {
+                        let seed =
+                            spec.seed * 1_000_000 + u64::from(athlete) * 1000 + u64::from(jump);
+                        jump_config(side, seed, h, field)
+                    })
+                    .collect();
+                let session = simulate_session(&configs)?;
+                let id = format!("a{athlete:02}-session-{ski}");
+                let file = |suffix: &str| out.join(format!("{id}{suffix}"));
+                let recording = Recording {
+                    path: file(".csv"),
+                    time: session.time.clone(),
+                    gyro: session.gyro,
+                    acc: session.accel,
+                    mag: session.mag,
+                };
+                write_recording(&file(".csv"), &recording)?;
+                write_truth_attitude(&file(".truth.csv"), &session.time, &session.attitude)?;
+                write_true_parameters(
+                    &file(".truth.json"),
+                    &truth_of(&session.errors, session.attitude[0]),
+                )?;
+                let _ = write!(
+                    manifest,
+                    "\n[[recording]]\nid = \"{id}\"\nfile = \"{id}.csv\"\nathlete = \"athlete {athlete}\"\nski = \"{ski}\"\n"
+                );
+                written.push(WrittenRecording {
+                    id: id.clone(),
+                    recording: file(".csv"),
+                    truth_parameters: file(".truth.json"),
+                    truth_attitude: file(".truth.csv"),
+                });
+            }
+        }
+        write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
+        return Ok(written);
+    }
     for athlete in 1..=spec.athletes {
         for jump in 1..=spec.jumps {
             // Both skis of a jump share the seed: the same jump, mirrored, different sensors.
             let seed = spec.seed * 1_000_000 + u64::from(athlete) * 1000 + u64::from(jump);
             for (side, ski) in [(Side::Left, "left"), (Side::Right, "right")] {
-                let mut config = JumpConfig::paper_like(side, seed);
-                config.hill.gamma = h.inrun_angle_deg.to_radians();
-                config.hill.alpha = h.takeoff_angle_deg.to_radians();
-                config.hill.azimuth = h.azimuth_deg.to_radians();
-                config.field_ned = field;
-                let simulated = sim::simulate(&config)?;
+                let simulated = sim::simulate(&jump_config(side, seed, h, field))?;
                 let id = format!("a{athlete:02}-j{jump:02}-{ski}");
                 let file = |suffix: &str| out.join(format!("{id}{suffix}"));
                 let recording = Recording {
@@ -143,7 +193,10 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
                 write_recording(&file(".csv"), &recording)?;
                 write_phases(&file(".phases.toml"), &phases_of(&simulated))?;
                 write_truth_attitude(&file(".truth.csv"), &simulated.time, &simulated.attitude)?;
-                write_true_parameters(&file(".truth.json"), &truth_of(&simulated))?;
+                write_true_parameters(
+                    &file(".truth.json"),
+                    &truth_of(&simulated.errors, simulated.attitude[0]),
+                )?;
                 let _ = write!(
                     manifest,
                     "\n[[recording]]\nid = \"{id}\"\nfile = \"{id}.csv\"\nphases = \"{id}.phases.toml\"\nathlete = \"athlete {athlete}\"\njump = {jump}\nski = \"{ski}\"\n"
@@ -159,4 +212,191 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
     }
     write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
     Ok(written)
+}
+
+/// A paper-like jump (uncalibrated sensor drawn from `seed` and `side`) on `hill`, in `field`.
+fn jump_config(side: Side, seed: u64, hill: &Hill, field: [f64; 3]) -> JumpConfig {
+    let mut config = JumpConfig::paper_like(side, seed);
+    config.hill.gamma = hill.inrun_angle_deg.to_radians();
+    config.hill.alpha = hill.takeoff_angle_deg.to_radians();
+    config.hill.azimuth = hill.azimuth_deg.to_radians();
+    config.field_ned = field;
+    config
+}
+
+/// Walking between two jumps of a session, s: out of the bindings, the skis carried back up and
+/// laid into the track again.
+const SESSION_WALK_S: f64 = 20.0;
+/// Vertical acceleration of the walking steps, m/s², and their rate, Hz: keeps the specific force
+/// far from free fall (the detector's flight candidates) and from rest (its static windows).
+const STEP_ACCEL: f64 = 1.5;
+const STEP_RATE: f64 = 1.8;
+
+/// One sensor left running through several jumps, with the truth.
+#[derive(Debug, Clone, Default)]
+pub struct SimulatedSession {
+    /// s, from 0, one sample interval apart throughout.
+    pub time: Vec<f64>,
+    /// True `[roll, pitch, yaw]`, rad; yaw relative to the hill axis, continuous (not wrapped).
+    pub attitude: Vec<[f64; 3]>,
+    pub gyro: Vec<[f64; 3]>,
+    pub accel: Vec<[f64; 3]>,
+    pub mag: Vec<[f64; 3]>,
+    /// The sensor's errors, the same through the session (those of the first config).
+    pub errors: SensorErrors,
+}
+
+/// Simulates a session: the jumps of `configs` (one ski, one sensor: every jump gets the first
+/// config's sensor errors) one after the other, each from its rest in the in-run track to its
+/// skis lying on the ground, joined by [`SESSION_WALK_S`] of walking from the one pose to the
+/// next. The walk is built here from the simulator's frame conventions because the simulator
+/// models one jump only; it is continuous in attitude and rate at both ends, so the readings are
+/// those of one sensor that never stopped.
+///
+/// # Errors
+/// An invalid config.
+pub fn simulate_session(configs: &[JumpConfig]) -> Result<SimulatedSession> {
+    let Some(first) = configs.first() else {
+        anyhow::bail!("a session needs at least one jump");
+    };
+    let mut session = SimulatedSession {
+        errors: first.errors,
+        ..SimulatedSession::default()
+    };
+    let mut rng = StdRng::seed_from_u64(first.seed ^ 0x5e55_1011_0a1c_0b0d);
+    for config in configs {
+        let config = JumpConfig {
+            errors: first.errors,
+            rate: first.rate,
+            ..config.clone()
+        };
+        let jump = sim::simulate(&config)?;
+        // Whole turns added to this jump's yaw so that the truth stays continuous.
+        let mut turns = 0.0;
+        if let Some(&from) = session.attitude.last() {
+            let start = jump.attitude[0];
+            turns = ((from[2] - start[2]) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+            walk(
+                &mut session,
+                &config,
+                from,
+                [start[0], start[1], start[2] + turns],
+                &mut rng,
+            );
+        }
+        for k in 0..jump.time.len() {
+            let a = jump.attitude[k];
+            session.push(
+                first.rate,
+                [a[0], a[1], a[2] + turns],
+                jump.gyro[k],
+                jump.accel[k],
+                jump.mag[k],
+            );
+        }
+    }
+    Ok(session)
+}
+
+impl SimulatedSession {
+    fn push(
+        &mut self,
+        rate: f64,
+        attitude: [f64; 3],
+        gyro: [f64; 3],
+        accel: [f64; 3],
+        mag: [f64; 3],
+    ) {
+        self.time.push(self.time.len() as f64 / rate);
+        self.attitude.push(attitude);
+        self.gyro.push(gyro);
+        self.accel.push(accel);
+        self.mag.push(mag);
+    }
+}
+
+/// Appends the walk from pose `from` to pose `to` (rad): held poses 1.2-2.5 s apart joined by
+/// minimum-jerk blends (zero rate at every pose, so C¹ at the joins), |roll| ≤ 40°, pitch in
+/// [−40°, 30°] (far from the Euler singularity), and walking steps in the accelerometer; the
+/// sensor errors and noise of `config`.
+fn walk(
+    session: &mut SimulatedSession,
+    config: &JumpConfig,
+    from: [f64; 3],
+    to: [f64; 3],
+    rng: &mut StdRng,
+) {
+    let deg = f64::to_radians;
+    let mut knots = vec![(0.0, from)];
+    let mut t = 0.0;
+    loop {
+        t += rng.random_range(1.2..2.5);
+        if t > SESSION_WALK_S - 3.0 {
+            break;
+        }
+        // Heading drifts from the old yaw to the new one, with the carrier's turns around it.
+        let heading = from[2] + (to[2] - from[2]) * t / SESSION_WALK_S;
+        knots.push((
+            t,
+            [
+                rng.random_range(deg(-40.0)..deg(40.0)),
+                rng.random_range(deg(-40.0)..deg(30.0)),
+                heading + rng.random_range(deg(-60.0)..deg(60.0)),
+            ],
+        ));
+    }
+    knots.push((SESSION_WALK_S - 1.0, to));
+    let pose = |t: f64| -> ([f64; 3], [f64; 3]) {
+        let i = knots.partition_point(|k| k.0 <= t);
+        if i == knots.len() {
+            return (to, [0.0; 3]);
+        }
+        let ((t0, a), (t1, b)) = (knots[i - 1], knots[i]);
+        let d = t1 - t0;
+        let s = (t - t0) / d;
+        let h = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        let dh = 30.0 * s * s * (1.0 - s) * (1.0 - s) / d;
+        (
+            std::array::from_fn(|j| a[j] + (b[j] - a[j]) * h),
+            std::array::from_fn(|j| (b[j] - a[j]) * dh),
+        )
+    };
+    let field_i = sim::m_in(config.hill.azimuth) * Vector3::from(config.field_ned);
+    let e = &config.errors;
+    let noise = &config.noise;
+    let mut normal3 = |sigma: f64| {
+        let z: [f64; 3] = [(); 3].map(|()| rng.sample(StandardNormal));
+        Vector3::from(z) * sigma
+    };
+    let n = (SESSION_WALK_S * config.rate).round() as usize;
+    for k in 1..=n {
+        let t = k as f64 / config.rate;
+        let (att, rate) = pose(t);
+        let m = sim::m_bi(att[0], att[1], att[2]);
+        // Steps fade in and out, so the accelerometer is continuous at both rests.
+        let fade = (std::f64::consts::PI * t / SESSION_WALK_S).sin().powi(2);
+        let step = STEP_ACCEL * fade * (std::f64::consts::TAU * STEP_RATE * t).sin();
+        let force = m * Vector3::new(0.0, 0.0, step - sim::GRAVITY);
+        let gyro =
+            Vector3::from(body_rate(att, rate)) + Vector3::from(e.gyro_bias) + normal3(noise.gyro);
+        let mag = Vector3::from(e.mag_scale)
+            .add_scalar(1.0)
+            .component_mul(&(m * field_i))
+            + Vector3::from(e.mag_bias)
+            + normal3(noise.mag);
+        let accel = force + normal3(noise.accel);
+        session.push(config.rate, att, gyro.into(), accel.into(), mag.into());
+    }
+}
+
+/// Body rates from z-y-x Euler angles and their rates (the inverse of the paper's Eq. 1).
+fn body_rate(att: [f64; 3], rate: [f64; 3]) -> [f64; 3] {
+    let (sf, cf) = att[0].sin_cos();
+    let (st, ct) = att[1].sin_cos();
+    let [df, dt, dp] = rate;
+    [
+        df - st * dp,
+        cf * dt + sf * ct * dp,
+        -sf * dt + cf * ct * dp,
+    ]
 }

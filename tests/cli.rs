@@ -107,3 +107,27 @@ fn simulate_writes_a_camp_that_loads() {
         assert_eq!(params.parameters.len(), 12);
     }
 }
+
+#[test]
+fn session_jumps_replace_jumps_per_recording() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().to_str().expect("utf-8 path");
+    let both = telemark(&[
+        "simulate",
+        "--out",
+        path,
+        "--jumps",
+        "2",
+        "--session-jumps",
+        "3",
+    ]);
+    assert!(!both.status.success());
+    let err = String::from_utf8(both.stderr).expect("utf-8");
+    assert!(err.contains("cannot be used with"), "{err}");
+    let zero = telemark(&["simulate", "--out", path, "--session-jumps", "0"]);
+    assert!(!zero.status.success(), "a session holds at least one jump");
+    assert!(
+        !dir.path().join("camp.toml").exists(),
+        "nothing written for bad arguments"
+    );
+}

@@ -9,7 +9,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
 use super::estimate::{
-    EstimateOptions, Estimated, estimate_recording, parse_cost, parse_sensitivities,
+    EstimateOptions, Estimated, Outcome, estimate_recording, guarded, jump_folder, parse_cost,
+    parse_sensitivities,
 };
 use crate::formats::camp::{Camp, CampRecording, load_camp};
 use crate::formats::output::{Status, SummaryRow, write_summary};
@@ -57,17 +58,42 @@ pub struct BatchOptions {
     pub max_iterations: Option<usize>,
 }
 
-/// One recording's outcome.
+/// One estimate's outcome: a recording's, or one jump's of a session recording.
 #[derive(Debug)]
 pub struct BatchItem {
     pub recording: CampRecording,
+    /// The jump within a session recording; `None` for a recording of one jump.
+    pub jump: Option<SessionJump>,
     pub result: Result<Estimated, String>,
+}
+
+/// Which jump of a session recording an item is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SessionJump {
+    /// 1-based position in the recording.
+    pub number: usize,
+    /// Take-off time on the recording's time axis, s.
+    pub takeoff: f64,
+}
+
+impl BatchItem {
+    /// The summary's id: the manifest id, and for a jump of a session `<id>/jump-NN`, which is
+    /// also its output folder relative to the batch's.
+    pub fn id(&self) -> String {
+        match self.jump {
+            None => self.recording.id.clone(),
+            Some(j) => format!("{}/{}", self.recording.id, jump_folder(j.number)),
+        }
+    }
 }
 
 /// What a batch did.
 #[derive(Debug)]
 pub struct BatchOutcome {
     pub camp: Camp,
+    /// Recordings estimated (of the shard).
+    pub recordings: usize,
+    /// One per estimate, in manifest order and, within a session, in recording order.
     pub items: Vec<BatchItem>,
     pub summary_path: PathBuf,
 }
@@ -95,8 +121,10 @@ pub fn summary_name(shard: Option<Shard>) -> String {
 }
 
 /// Estimates every recording of the manifest (of the shard) into `out/<id>/` and writes the
-/// summary. A recording that fails is reported in the summary and the batch goes on; only a
-/// manifest that cannot be used at all is an error here.
+/// summary. An entry without phases whose recording holds several jumps gives one estimate and
+/// one summary row per jump, in `out/<id>/jump-NN/` with the id `<id>/jump-NN`. A recording or
+/// a jump that fails is reported in the summary and the batch goes on; only a manifest that
+/// cannot be used at all is an error here.
 pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOutcome> {
     let camp = load_camp(manifest)?;
     let d = &camp.defaults;
@@ -150,62 +178,78 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let items: Vec<BatchItem> = pool.install(|| {
+    let per_recording: Vec<Vec<BatchItem>> = pool.install(|| {
         chosen
             .par_iter()
             .map(|r| {
                 let dir = out.join(&r.id);
-                let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                let run = guarded(&r.file, || {
                     estimate_recording(&r.file, r.phases.as_deref(), &estimate_opts, &dir)
-                }));
-                let result = match run {
-                    Ok(Ok(e)) => Ok(e),
-                    Ok(Err(e)) => Err(format!("{e:#}")),
-                    Err(_) => Err(format!(
-                        "{}: internal error (the estimator panicked); please report it",
-                        r.file.display()
-                    )),
+                });
+                let item = |jump, result: Result<Estimated, String>| BatchItem {
+                    recording: (*r).clone(),
+                    jump,
+                    result,
                 };
-                let note = match &result {
-                    Ok(e) if e.status == Status::NotConverged => {
-                        Some(format!("warning: {}: not converged", r.id))
-                    }
-                    Err(e) => Some(format!("error: {}: {e}", r.id)),
-                    Ok(_) => None,
+                let items = match run {
+                    Ok(Outcome::Single(e)) => vec![item(None, Ok(*e))],
+                    Ok(Outcome::Session(jumps)) => jumps
+                        .into_iter()
+                        .map(|j| {
+                            let jump = SessionJump {
+                                number: j.number,
+                                takeoff: j.takeoff,
+                            };
+                            let label = j.label();
+                            let result = j.result.map_err(|e| format!("{label}: {e:#}"));
+                            item(Some(jump), result)
+                        })
+                        .collect(),
+                    Err(e) => vec![item(None, Err(format!("{e:#}")))],
                 };
-                if let Some(note) = note {
-                    // Above the bar on a terminal; plain lines in a log file.
-                    if interactive {
-                        bar.println(note);
-                    } else {
-                        eprintln!("{note}");
+                for i in &items {
+                    let note = match &i.result {
+                        Ok(e) if e.status == Status::NotConverged => {
+                            Some(format!("warning: {}: not converged", i.id()))
+                        }
+                        Err(e) => Some(format!("error: {}: {e}", i.id())),
+                        Ok(_) => None,
+                    };
+                    if let Some(note) = note {
+                        // Above the bar on a terminal; plain lines in a log file.
+                        if interactive {
+                            bar.println(note);
+                        } else {
+                            eprintln!("{note}");
+                        }
                     }
                 }
                 bar.set_message(r.id.clone());
                 bar.inc(1);
-                BatchItem {
-                    recording: (*r).clone(),
-                    result,
-                }
+                items
             })
             .collect()
     });
     bar.finish_and_clear();
+    let recordings = chosen.len();
+    let items: Vec<BatchItem> = per_recording.into_iter().flatten().collect();
 
     let rows: Vec<SummaryRow> = items.iter().map(summary_row).collect();
     let summary_path = out.join(summary_name(opts.shard));
     write_summary(&summary_path, &rows)?;
     Ok(BatchOutcome {
         camp,
+        recordings,
         items,
         summary_path,
     })
 }
 
 fn summary_row(item: &BatchItem) -> SummaryRow {
+    let jump_in_recording = item.jump.map(|j| j.number);
     match &item.result {
         Ok(e) => SummaryRow {
-            id: item.recording.id.clone(),
+            id: item.id(),
             status: e.status,
             error: if e.status == Status::NotConverged {
                 e.warnings.last().cloned().unwrap_or_default()
@@ -216,15 +260,21 @@ fn summary_row(item: &BatchItem) -> SummaryRow {
             cost: Some(e.params.cost),
             values: Some(e.values),
             rel_std: Some(e.rel_std),
+            jump_in_recording,
+            takeoff_s: Some(e.takeoff),
+            initial_attitude_std: Some([e.std[0], e.std[1], e.std[2]]),
         },
         Err(msg) => SummaryRow {
-            id: item.recording.id.clone(),
+            id: item.id(),
             status: Status::Failed,
             error: msg.clone(),
             iterations: None,
             cost: None,
             values: None,
             rel_std: None,
+            jump_in_recording,
+            takeoff_s: item.jump.map(|j| j.takeoff),
+            initial_attitude_std: None,
         },
     }
 }

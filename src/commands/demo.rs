@@ -59,6 +59,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
     let spec = CampSpec {
         athletes: 2,
         jumps: 2,
+        session_jumps: None,
         seed: 1,
         date: parse_date("2026-01-15")?,
         hill: synthetic_hill(),

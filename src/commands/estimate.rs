@@ -1,9 +1,11 @@
 //! `telemark estimate`: one recording, its phases and the hill → attitude, sensor errors, report.
 
-use std::path::Path;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
-use telemark_estimator::detect::{DetectSettings, detect};
+use rayon::prelude::*;
+use telemark_estimator::detect::{DetectSettings, split_jumps};
 use telemark_estimator::estimate::{
     self as est, CostMode, HillGeometry, MlEstimate, Sensitivities, Settings,
 };
@@ -56,6 +58,8 @@ pub struct Estimated {
     pub values: [f64; 12],
     pub std: [Option<f64>; 12],
     pub rel_std: [Option<f64>; 12],
+    /// Take-off time of the jump on the recording's time axis, s.
+    pub takeoff: f64,
     pub time: Vec<f64>,
     /// Per sample, degrees, roll and yaw wrapped to [−180°, 180°).
     pub attitude_deg: Vec<[f64; 3]>,
@@ -199,15 +203,28 @@ fn log_line(names: &[String], rec: &IterationRecord) -> String {
     )
 }
 
-/// Phases found in the recording itself (no phases file given), as a phases file would give
-/// them, with the detector's warnings and a line saying what was detected. A doubtful detection
-/// is an error that asks for a phases file.
-pub fn detect_phases(rec: &Recording, hill: &Hill) -> Result<(Phases, Vec<String>)> {
+/// One jump found in a recording by the phase detector.
+#[derive(Debug, Clone)]
+pub struct DetectedJump {
+    /// Its samples in the recording: all of it for a recording of one jump; for a session, from
+    /// the jump's start stillness to the next jump's (see `split_jumps`).
+    pub samples: Range<usize>,
+    /// As a phases file would give them, on the recording's time axis.
+    pub phases: Phases,
+    /// A line saying what was detected, then the detector's warnings.
+    pub notes: Vec<String>,
+}
+
+/// The jumps found in the recording itself (no phases file given), each with its phases as a
+/// phases file would give them. A recording of one jump gives one; a session recording (the
+/// sensor left running through several jumps) is split into its jumps. A doubtful detection is
+/// an error that asks for a phases file.
+pub fn detect_jumps(rec: &Recording, hill: &Hill) -> Result<Vec<DetectedJump>> {
     let geometry = HillGeometry {
         gamma: hill.inrun_angle_deg.to_radians(),
         alpha: hill.takeoff_angle_deg.to_radians(),
     };
-    let detection = detect(
+    let segments = split_jumps(
         &rec.time,
         &rec.gyro,
         &rec.acc,
@@ -216,54 +233,198 @@ pub fn detect_phases(rec: &Recording, hill: &Hill) -> Result<(Phases, Vec<String
         &DetectSettings::default(),
     )
     .map_err(|e| anyhow!("{}: automatic phase detection: {e}", rec.path.display()))?;
-    let p = detection.phases.for_estimation();
-    let phases = Phases {
-        inrun_start: p.inrun_start,
-        transition_start: p.transition_start,
-        table_start: p.table_start,
-        takeoff: p.takeoff,
-        static_windows: p.static_windows.iter().map(|(a, b)| [*a, *b]).collect(),
-        ..Phases::default()
-    };
-    let mut notes = vec![format!(
-        "no phases file: phases detected from the recording: {}",
-        detection.phases
-    )];
-    notes.extend(detection.warnings.iter().map(ToString::to_string));
-    Ok((phases, notes))
+    let count = segments.len();
+    Ok(segments
+        .into_iter()
+        .map(|segment| {
+            let detection = segment.detection;
+            let p = detection.phases.for_estimation();
+            let phases = Phases {
+                inrun_start: p.inrun_start,
+                transition_start: p.transition_start,
+                table_start: p.table_start,
+                takeoff: p.takeoff,
+                static_windows: p.static_windows.iter().map(|(a, b)| [*a, *b]).collect(),
+                ..Phases::default()
+            };
+            let what = if count == 1 {
+                "phases detected from the recording".to_owned()
+            } else {
+                format!(
+                    "phases detected in samples {}-{} ({:.2}-{:.2} s) of the recording",
+                    segment.samples.start,
+                    segment.samples.end - 1,
+                    rec.time[segment.samples.start],
+                    rec.time[segment.samples.end - 1]
+                )
+            };
+            let mut notes = vec![format!("no phases file: {what}: {}", detection.phases)];
+            notes.extend(detection.warnings.iter().map(ToString::to_string));
+            DetectedJump {
+                samples: segment.samples,
+                phases,
+                notes,
+            }
+        })
+        .collect())
 }
 
-/// Estimates one recording and writes `attitude.csv`, `params.json` and `report.svg` into
-/// `out_dir`. Nothing is written unless every check passed (see the module docs of
-/// [`crate::commands`]). A run that did not converge is not an error: its best iterate is
-/// written with `converged: false` and the status is [`Status::NotConverged`].
+/// What [`estimate_recording`] did.
+#[derive(Debug)]
+pub enum Outcome {
+    /// One jump (a phases file was given, or one jump was detected), written into the output
+    /// folder itself.
+    Single(Box<Estimated>),
+    /// A session recording of several jumps, each estimated on its own samples and written into
+    /// `<out>/jump-01/`, `<out>/jump-02/`, … ([`jump_folder`]), in recording order.
+    Session(Vec<JumpOutcome>),
+}
+
+/// One jump of a session recording.
+#[derive(Debug)]
+pub struct JumpOutcome {
+    /// 1-based position in the recording.
+    pub number: usize,
+    /// How many jumps the recording holds.
+    pub count: usize,
+    /// Take-off time on the recording's time axis, s: what identifies the jump in the raw data.
+    pub takeoff: f64,
+    pub out_dir: PathBuf,
+    /// The estimate, or why this jump failed (the other jumps are still estimated).
+    pub result: Result<Estimated>,
+}
+
+impl JumpOutcome {
+    /// `jump 2 of 3 (take-off at 81.23 s)`, for messages.
+    pub fn label(&self) -> String {
+        format!(
+            "jump {} of {} (take-off at {:.2} s)",
+            self.number, self.count, self.takeoff
+        )
+    }
+}
+
+/// The folder of jump `number` (1-based) of a session inside the output folder: `jump-01`, ….
+pub fn jump_folder(number: usize) -> String {
+    format!("jump-{number:02}")
+}
+
+/// Runs `f`, turning a panic into an error naming the recording: one broken estimate must not
+/// take down the others of a session or a batch.
+pub fn guarded<T>(recording: &Path, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
+        bail!(
+            "{}: internal error (the estimator panicked); please report it",
+            recording.display()
+        )
+    })
+}
+
+/// Estimates a recording and writes `attitude.csv`, `params.json` and `report.svg` into
+/// `out_dir`, or, for a session recording of several jumps (no phases file given), each jump's
+/// into its own `out_dir/jump-NN/`. Nothing is written for a jump unless every check of it passed
+/// (see the module docs of [`crate::commands`]). A run that did not converge is not an error: its
+/// best iterate is written with `converged: false` and the status is [`Status::NotConverged`].
+///
+/// # Errors
+/// Whatever stops the whole recording: an unreadable recording or phases file, a failed
+/// detection, no reference field; and for a single jump its estimate's failure. A session's
+/// jumps fail one by one, in [`Outcome::Session`].
 pub fn estimate_recording(
     recording: &Path,
     phases: Option<&Path>,
     opts: &EstimateOptions,
     out_dir: &Path,
-) -> Result<Estimated> {
+) -> Result<Outcome> {
     let model = telemark_models::by_name(MODEL)
         .ok_or_else(|| anyhow!("the model `{MODEL}` is not compiled in"))?;
     let rec = load_recording(recording, opts.units)?;
-    let (phases, mut warnings) = match phases {
+    let mut jumps = match phases {
         Some(path) => {
             let phases = load_phases(path)?;
-            let warnings: Vec<String> = phases
+            let notes: Vec<String> = phases
                 .check_against(&rec)?
                 .iter()
                 .map(ToString::to_string)
                 .collect();
-            (phases, warnings)
+            vec![DetectedJump {
+                samples: 0..rec.time.len(),
+                phases,
+                notes,
+            }]
         }
-        None => detect_phases(&rec, &opts.hill)?,
+        None => detect_jumps(&rec, &opts.hill)?,
     };
     let field = reference_field(&opts.hill, opts.date, opts.mag_ref_ned_ut)?;
-    let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
-    check_mag_norm(&rec, opts.units.mag, norm)?;
+    if jumps.len() == 1 {
+        // The only segment spans the whole recording.
+        let jump = jumps.remove(0);
+        let e = estimate_jump(
+            model,
+            &rec,
+            &jump.phases,
+            jump.notes,
+            field,
+            opts,
+            out_dir,
+            None,
+        )?;
+        return Ok(Outcome::Single(Box::new(e)));
+    }
+    let count = jumps.len();
+    let outcomes = jumps
+        .into_par_iter()
+        .enumerate()
+        .map(|(i, jump)| {
+            let number = i + 1;
+            let dir = out_dir.join(jump_folder(number));
+            let label = format!("jump {number} of {count}");
+            let result = guarded(recording, || {
+                let part = rec.slice(jump.samples);
+                estimate_jump(
+                    model,
+                    &part,
+                    &jump.phases,
+                    jump.notes,
+                    field,
+                    opts,
+                    &dir,
+                    Some(&label),
+                )
+            });
+            JumpOutcome {
+                number,
+                count,
+                takeoff: jump.phases.takeoff,
+                out_dir: dir,
+                result,
+            }
+        })
+        .collect();
+    Ok(Outcome::Session(outcomes))
+}
 
-    let input = channels(&rec);
-    let est_phases = estimator_phases(&phases);
+/// Estimates one jump: `rec` holds its samples (a whole recording, or a slice of a session on
+/// the session's time axis) and `phases` its phases; writes the three outputs into `out_dir`.
+/// `jump` (`jump 2 of 3`) goes into the report's title.
+#[allow(clippy::too_many_arguments)]
+fn estimate_jump(
+    model: &dyn Model,
+    rec: &Recording,
+    phases: &Phases,
+    mut warnings: Vec<String>,
+    field: [f64; 3],
+    opts: &EstimateOptions,
+    out_dir: &Path,
+    jump: Option<&str>,
+) -> Result<Estimated> {
+    let recording = rec.path.as_path();
+    // Per jump, so that a magnetic disturbance during one jump of a session fails only that one.
+    let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
+    check_mag_norm(rec, opts.units.mag, norm)?;
+
+    let input = channels(rec);
+    let est_phases = estimator_phases(phases);
     let geometry = HillGeometry {
         gamma: opts.hill.inrun_angle_deg.to_radians(),
         alpha: opts.hill.takeoff_angle_deg.to_radians(),
@@ -379,8 +540,8 @@ pub fn estimate_recording(
     // Build the report before writing anything, so a failure there leaves no partial set.
     let report = report_inputs::Inputs {
         model,
-        recording: &rec,
-        phases: &phases,
+        recording: rec,
+        phases,
         input: &input,
         est_phases: &est_phases,
         geometry: &geometry,
@@ -388,16 +549,23 @@ pub fn estimate_recording(
         estimate: &r,
         attitude_deg: &attitude_deg,
         attitude_std_deg: &attitude_std_deg,
-        parameters: PARAMETERS
+        // The initial attitude by its σ in degrees, the sensor parameters by their relative σ.
+        initial_attitude_std_deg: PARAMETERS[..3]
             .iter()
-            .zip(rel_std)
+            .zip(std)
             .map(|((n, _), s)| ((*n).to_owned(), s))
             .collect(),
+        parameters: PARAMETERS[3..]
+            .iter()
+            .zip(&rel_std[3..])
+            .map(|((n, _), s)| ((*n).to_owned(), *s))
+            .collect(),
         title: format!(
-            "{} on {} ({}, {})",
+            "{}{} on {} ({}, {})",
             recording
                 .file_name()
                 .map_or_else(String::new, |f| f.to_string_lossy().into_owned()),
+            jump.map_or_else(String::new, |j| format!(", {j}")),
             // The hill's name without its parenthesised remarks, to keep the title short.
             opts.hill.name.split(" (").next().unwrap_or_default(),
             opts.cost.name(),
@@ -423,6 +591,7 @@ pub fn estimate_recording(
         values,
         std,
         rel_std,
+        takeoff: phases.takeoff,
         time: r.time.clone(),
         attitude_deg,
         attitude_std_deg,
@@ -464,6 +633,7 @@ mod report_inputs {
         pub estimate: &'a MlEstimate,
         pub attitude_deg: &'a [[f64; 3]],
         pub attitude_std_deg: &'a [[f64; 3]],
+        pub initial_attitude_std_deg: Vec<(String, Option<f64>)>,
         pub parameters: Vec<(String, Option<f64>)>,
         pub title: String,
     }
@@ -505,11 +675,12 @@ mod report_inputs {
             ("table", ph.table_start),
             ("take-off", ph.takeoff),
         ];
-        // Simulated data: `<id>.truth.csv` beside `<id>.csv`.
+        // Simulated data: `<id>.truth.csv` beside `<id>.csv` (for a jump of a session, the
+        // rows of its samples).
         let truth_path = i.recording.path.with_extension("truth.csv");
         let truth: Option<Vec<[f64; 3]>> = if truth_path.is_file() {
             let t = crate::formats::truth::load_truth_attitude(&truth_path)?;
-            (t.len() == n).then(|| t.into_iter().map(|(_, a)| a).collect())
+            crate::formats::truth::attitude_at(&t, &r.time)
         } else {
             None
         };
@@ -524,6 +695,7 @@ mod report_inputs {
             mag_measured: &i.recording.mag,
             mag_estimated: &mag_estimated,
             gyro_corrected: &gyro_corrected,
+            initial_attitude_std_deg: &i.initial_attitude_std_deg,
             parameters: &i.parameters,
             truth_deg: truth.as_deref(),
         };

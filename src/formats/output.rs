@@ -99,7 +99,9 @@ pub fn write_attitude(path: &Path, rows: &[AttitudeRow]) -> Result<(), FormatErr
 }
 
 /// One estimated parameter in `params.json`. `std` and `rel_std` are `null` when the
-/// Cramér-Rao bound does not exist (singular information matrix).
+/// Cramér-Rao bound does not exist (singular information matrix). `rel_std` = `std`/|`value`|
+/// is not meaningful for the initial attitude (`roll0`, `pitch0`, `yaw0`): roll and yaw start
+/// near 0 in the in-run track, so it is huge for any σ; their `std` in degrees is the figure.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Parameter {
     pub name: String,
@@ -159,16 +161,36 @@ pub struct SummaryRow {
     /// In the order of [`PARAMETERS`].
     pub values: Option<[f64; 12]>,
     pub rel_std: Option<[Option<f64>; 12]>,
+    /// 1-based position of the jump in a session recording; `None` for a recording of one jump.
+    pub jump_in_recording: Option<usize>,
+    /// Take-off time on the recording's time axis, s (known unless the recording failed).
+    pub takeoff_s: Option<f64>,
+    /// σ of `roll0`, `pitch0`, `yaw0`, degrees: their relative σ is meaningless (see
+    /// [`Parameter`]).
+    pub initial_attitude_std: Option<[Option<f64>; 3]>,
 }
 
-/// The header of `summary.csv`: `id,status,error,iterations,cost`, the 12 parameters, then
-/// their relative σ as `<name>_rel_std`.
+/// The columns `summary.csv` added after the first release, at the end so that readers by
+/// position still find the older ones.
+const SUMMARY_EXTRA: [&str; 5] = [
+    "jump_in_recording",
+    "takeoff_s",
+    "roll0_std",
+    "pitch0_std",
+    "yaw0_std",
+];
+
+/// The header of `summary.csv`: `id,status,error,iterations,cost`, the 12 parameters, their
+/// relative σ as `<name>_rel_std`, then `jump_in_recording` (which jump of a session
+/// recording; empty for a recording of one jump), `takeoff_s`, and the initial attitude's σ in
+/// degrees as `roll0_std`, `pitch0_std`, `yaw0_std`.
 pub fn summary_header() -> Vec<String> {
     let mut h: Vec<String> = ["id", "status", "error", "iterations", "cost"]
         .map(String::from)
         .to_vec();
     h.extend(PARAMETERS.iter().map(|(n, _)| n.to_string()));
     h.extend(PARAMETERS.iter().map(|(n, _)| format!("{n}_rel_std")));
+    h.extend(SUMMARY_EXTRA.map(String::from));
     h
 }
 
@@ -193,6 +215,16 @@ pub fn write_summary(path: &Path, rows: &[SummaryRow]) -> Result<(), FormatError
             match r.rel_std {
                 Some(v) => rec.extend(v.iter().map(|&x| opt(x))),
                 None => rec.extend(std::iter::repeat_n(String::new(), 12)),
+            }
+            rec.push(
+                r.jump_in_recording
+                    .map(|j| j.to_string())
+                    .unwrap_or_default(),
+            );
+            rec.push(opt(r.takeoff_s));
+            match r.initial_attitude_std {
+                Some(v) => rec.extend(v.iter().map(|&x| opt(x))),
+                None => rec.extend(std::iter::repeat_n(String::new(), 3)),
             }
             csv.write_record(&rec)?;
         }
@@ -339,6 +371,9 @@ mod tests {
                 cost: Some(10.5),
                 values: Some([1.0; 12]),
                 rel_std: Some([Some(0.02); 12]),
+                jump_in_recording: Some(2),
+                takeoff_s: Some(81.25),
+                initial_attitude_std: Some([Some(0.1), Some(0.2), None]),
             },
             SummaryRow {
                 id: "a1-j1-right".into(),
@@ -348,19 +383,29 @@ mod tests {
                 cost: None,
                 values: None,
                 rel_std: None,
+                jump_in_recording: None,
+                takeoff_s: None,
+                initial_attitude_std: None,
             },
         ];
         write_summary(&p, &rows).unwrap();
         let mut reader = csv::Reader::from_path(&p).unwrap();
         let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
         assert_eq!(header, summary_header());
-        assert_eq!(header.len(), 5 + 24);
+        assert_eq!(header.len(), 5 + 24 + 5);
         assert_eq!(header[5], "roll0");
         assert_eq!(header[17], "roll0_rel_std");
+        assert_eq!(header[29], "jump_in_recording");
+        assert_eq!(header[33], "yaw0_std");
         let recs: Vec<csv::StringRecord> = reader.records().map(|r| r.unwrap()).collect();
         assert_eq!(&recs[0][1], "ok");
         assert_eq!(&recs[0][3], "7");
         assert_eq!(&recs[0][28], "0.02");
+        assert_eq!(
+            recs[0].iter().skip(29).collect::<Vec<_>>(),
+            ["2", "81.25", "0.1", "0.2", ""]
+        );
+        assert!(recs[1].iter().skip(29).all(str::is_empty));
         assert_eq!(&recs[1][1], "failed");
         assert_eq!(
             &recs[1][2],

@@ -50,6 +50,20 @@ pub struct Recording {
     pub mag: Vec<[f64; 3]>,
 }
 
+impl Recording {
+    /// Samples `samples` of the recording (one jump of a longer one), on the recording's own
+    /// time axis and under its path, so that outputs and messages still refer to the file.
+    pub fn slice(&self, samples: std::ops::Range<usize>) -> Recording {
+        Recording {
+            path: self.path.clone(),
+            time: self.time[samples.clone()].to_vec(),
+            gyro: self.gyro[samples.clone()].to_vec(),
+            acc: self.acc[samples.clone()].to_vec(),
+            mag: self.mag[samples].to_vec(),
+        }
+    }
+}
+
 /// Unit of the gyro columns in the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum GyroUnit {

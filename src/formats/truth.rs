@@ -63,6 +63,20 @@ pub fn load_truth_attitude(path: &Path) -> Result<Vec<(f64, [f64; 3])>, FormatEr
     Ok(rows)
 }
 
+/// The true attitude at `time`, a run of consecutive samples of the truth file's time axis
+/// (a whole recording, or one jump of a session); `None` if the truth does not hold them (a
+/// truth file of another recording).
+pub fn attitude_at(truth: &[(f64, [f64; 3])], time: &[f64]) -> Option<Vec<[f64; 3]>> {
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(1.0);
+    let first = *time.first()?;
+    let start = truth.iter().position(|(t, _)| same(*t, first))?;
+    let rows = truth.get(start..start + time.len())?;
+    rows.iter()
+        .zip(time)
+        .all(|((a, _), b)| same(*a, *b))
+        .then(|| rows.iter().map(|(_, a)| *a).collect())
+}
+
 pub fn write_true_parameters(path: &Path, truth: &TrueParameters) -> Result<(), FormatError> {
     write_atomic(path, |w| {
         serde_json::to_writer_pretty(&mut *w, truth).map_err(std::io::Error::other)?;
@@ -102,6 +116,25 @@ mod tests {
         };
         write_true_parameters(&json, &truth).unwrap();
         assert_eq!(load_true_parameters(&json).unwrap(), truth);
+    }
+
+    #[test]
+    fn the_truth_of_a_slice_is_found_by_its_times() {
+        let truth: Vec<(f64, [f64; 3])> = (0..10)
+            .map(|k| (0.01 * k as f64, [k as f64, 0.0, 0.0]))
+            .collect();
+        let all: Vec<f64> = truth.iter().map(|r| r.0).collect();
+        assert_eq!(attitude_at(&truth, &all).map(|a| a.len()), Some(10));
+        let part = attitude_at(&truth, &all[3..6]).expect("a slice");
+        assert_eq!(
+            part,
+            vec![[3.0, 0.0, 0.0], [4.0, 0.0, 0.0], [5.0, 0.0, 0.0]]
+        );
+        // Past the end, or another time axis: no truth.
+        let longer: Vec<f64> = (5..12).map(|k| 0.01 * k as f64).collect();
+        assert_eq!(attitude_at(&truth, &longer), None);
+        assert_eq!(attitude_at(&truth, &[0.005, 0.015]), None);
+        assert_eq!(attitude_at(&truth, &[]), None);
     }
 
     #[test]
