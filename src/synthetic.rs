@@ -104,6 +104,57 @@ fn truth_of(e: &SensorErrors, first_attitude: [f64; 3]) -> TrueParameters {
     TrueParameters { parameters }
 }
 
+/// The simulated series of one recording (a jump or a session).
+struct Series<'a> {
+    time: &'a [f64],
+    gyro: &'a [[f64; 3]],
+    acc: &'a [[f64; 3]],
+    mag: &'a [[f64; 3]],
+    attitude: &'a [[f64; 3]],
+    errors: &'a SensorErrors,
+}
+
+/// Writes `<id>.csv`, `<id>.truth.csv`, `<id>.truth.json` and, for one jump, `<id>.phases.toml`,
+/// and adds the recording to the manifest with the extra `entry` lines.
+fn write_recording_files(
+    out: &Path,
+    id: &str,
+    series: &Series,
+    phases: Option<&Phases>,
+    entry: &str,
+    manifest: &mut String,
+) -> Result<WrittenRecording> {
+    let file = |suffix: &str| out.join(format!("{id}{suffix}"));
+    let recording = Recording {
+        path: file(".csv"),
+        time: series.time.to_vec(),
+        gyro: series.gyro.to_vec(),
+        acc: series.acc.to_vec(),
+        mag: series.mag.to_vec(),
+    };
+    write_recording(&file(".csv"), &recording)?;
+    let _ = write!(
+        manifest,
+        "\n[[recording]]\nid = \"{id}\"\nfile = \"{id}.csv\"\n"
+    );
+    if let Some(p) = phases {
+        write_phases(&file(".phases.toml"), p)?;
+        let _ = writeln!(manifest, "phases = \"{id}.phases.toml\"");
+    }
+    manifest.push_str(entry);
+    write_truth_attitude(&file(".truth.csv"), series.time, series.attitude)?;
+    write_true_parameters(
+        &file(".truth.json"),
+        &truth_of(series.errors, series.attitude[0]),
+    )?;
+    Ok(WrittenRecording {
+        id: id.to_owned(),
+        recording: file(".csv"),
+        truth_parameters: file(".truth.json"),
+        truth_attitude: file(".truth.csv"),
+    })
+}
+
 /// Writes `hill.toml`, `camp.toml` and per recording `<id>.csv`, `<id>.phases.toml`,
 /// `<id>.truth.csv` and `<id>.truth.json` into `out`; session recordings
 /// (`a01-session-left`, …) get no phases file, since a phases file describes one jump.
@@ -146,30 +197,17 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
                     .collect();
                 let session = simulate_session(&configs)?;
                 let id = format!("a{athlete:02}-session-{ski}");
-                let file = |suffix: &str| out.join(format!("{id}{suffix}"));
-                let recording = Recording {
-                    path: file(".csv"),
-                    time: session.time.clone(),
-                    gyro: session.gyro,
-                    acc: session.accel,
-                    mag: session.mag,
+                let entry = format!("athlete = \"athlete {athlete}\"\nski = \"{ski}\"\n");
+                let series = Series {
+                    time: &session.time,
+                    gyro: &session.gyro,
+                    acc: &session.accel,
+                    mag: &session.mag,
+                    attitude: &session.attitude,
+                    errors: &session.errors,
                 };
-                write_recording(&file(".csv"), &recording)?;
-                write_truth_attitude(&file(".truth.csv"), &session.time, &session.attitude)?;
-                write_true_parameters(
-                    &file(".truth.json"),
-                    &truth_of(&session.errors, session.attitude[0]),
-                )?;
-                let _ = write!(
-                    manifest,
-                    "\n[[recording]]\nid = \"{id}\"\nfile = \"{id}.csv\"\nathlete = \"athlete {athlete}\"\nski = \"{ski}\"\n"
-                );
-                written.push(WrittenRecording {
-                    id: id.clone(),
-                    recording: file(".csv"),
-                    truth_parameters: file(".truth.json"),
-                    truth_attitude: file(".truth.csv"),
-                });
+                let w = write_recording_files(out, &id, &series, None, &entry, &mut manifest)?;
+                written.push(w);
             }
         }
         write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
@@ -182,31 +220,20 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
             for (side, ski) in [(Side::Left, "left"), (Side::Right, "right")] {
                 let simulated = sim::simulate(&jump_config(side, seed, h, field))?;
                 let id = format!("a{athlete:02}-j{jump:02}-{ski}");
-                let file = |suffix: &str| out.join(format!("{id}{suffix}"));
-                let recording = Recording {
-                    path: file(".csv"),
-                    time: simulated.time.clone(),
-                    gyro: simulated.gyro.clone(),
-                    acc: simulated.accel.clone(),
-                    mag: simulated.mag.clone(),
+                let entry =
+                    format!("athlete = \"athlete {athlete}\"\njump = {jump}\nski = \"{ski}\"\n");
+                let series = Series {
+                    time: &simulated.time,
+                    gyro: &simulated.gyro,
+                    acc: &simulated.accel,
+                    mag: &simulated.mag,
+                    attitude: &simulated.attitude,
+                    errors: &simulated.errors,
                 };
-                write_recording(&file(".csv"), &recording)?;
-                write_phases(&file(".phases.toml"), &phases_of(&simulated))?;
-                write_truth_attitude(&file(".truth.csv"), &simulated.time, &simulated.attitude)?;
-                write_true_parameters(
-                    &file(".truth.json"),
-                    &truth_of(&simulated.errors, simulated.attitude[0]),
-                )?;
-                let _ = write!(
-                    manifest,
-                    "\n[[recording]]\nid = \"{id}\"\nfile = \"{id}.csv\"\nphases = \"{id}.phases.toml\"\nathlete = \"athlete {athlete}\"\njump = {jump}\nski = \"{ski}\"\n"
-                );
-                written.push(WrittenRecording {
-                    id: id.clone(),
-                    recording: file(".csv"),
-                    truth_parameters: file(".truth.json"),
-                    truth_attitude: file(".truth.csv"),
-                });
+                let phases = phases_of(&simulated);
+                let w =
+                    write_recording_files(out, &id, &series, Some(&phases), &entry, &mut manifest)?;
+                written.push(w);
             }
         }
     }
@@ -377,8 +404,9 @@ fn walk(
         let fade = (std::f64::consts::PI * t / SESSION_WALK_S).sin().powi(2);
         let step = STEP_ACCEL * fade * (std::f64::consts::TAU * STEP_RATE * t).sin();
         let force = m * Vector3::new(0.0, 0.0, step - sim::GRAVITY);
-        let gyro =
-            Vector3::from(body_rate(att, rate)) + Vector3::from(e.gyro_bias) + normal3(noise.gyro);
+        let gyro = Vector3::from(sim::body_rate(att, rate))
+            + Vector3::from(e.gyro_bias)
+            + normal3(noise.gyro);
         let mag = Vector3::from(e.mag_scale)
             .add_scalar(1.0)
             .component_mul(&(m * field_i))
@@ -387,16 +415,4 @@ fn walk(
         let accel = force + normal3(noise.accel);
         session.push(config.rate, att, gyro.into(), accel.into(), mag.into());
     }
-}
-
-/// Body rates from z-y-x Euler angles and their rates (the inverse of the paper's Eq. 1).
-fn body_rate(att: [f64; 3], rate: [f64; 3]) -> [f64; 3] {
-    let (sf, cf) = att[0].sin_cos();
-    let (st, ct) = att[1].sin_cos();
-    let [df, dt, dp] = rate;
-    [
-        df - st * dp,
-        cf * dt + sf * ct * dp,
-        -sf * dt + cf * ct * dp,
-    ]
 }

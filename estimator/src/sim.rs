@@ -49,8 +49,8 @@ fn rz(angle: f64) -> Matrix3<f64> {
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
-/// Body rates from Euler angles and their rates: the inverse of the paper's Eq. (1).
-fn body_rate(att: [f64; 3], rate: [f64; 3]) -> [f64; 3] {
+/// Body rates from z-y-x Euler angles and their rates: the inverse of the paper's Eq. (1).
+pub fn body_rate(att: [f64; 3], rate: [f64; 3]) -> [f64; 3] {
     let (sf, cf) = att[0].sin_cos();
     let (st, ct) = att[1].sin_cos();
     let [df, dt, dp] = rate;

@@ -476,6 +476,28 @@ fn prefers_step<M: Model + ?Sized>(model: &M) -> bool {
     }
 }
 
+/// The input of RK4 stage `stage` (0-3), interpolated linearly between the interval's ends.
+fn stage_input(u0: f64, u1: f64, stage: usize) -> f64 {
+    match stage {
+        0 => u0,
+        3 => u1,
+        _ => 0.5 * (u0 + u1),
+    }
+}
+
+/// `f`, `∂f/∂x`, `∂f/∂u`, `∂f/∂p` at `at` (and, through [`Model::step`], `g`, `∂g/∂x`, `∂g/∂p`)
+/// in one call where [`prefers_step`] says that is cheaper, else by the separate functions.
+fn first_order<M: Model + ?Sized>(model: &M, use_step: bool, at: &Point, out: StepOutputs) {
+    if use_step {
+        model.step(at, out);
+    } else {
+        model.f(at, out.f);
+        model.dfdx(at, out.dfdx);
+        model.dfdu(at, out.dfdu);
+        model.dfdp(at, out.dfdp);
+    }
+}
+
 fn all_finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
@@ -563,12 +585,7 @@ impl Rk4 {
         for stage in 0..4 {
             self.stage_point(iv.x, OFFSET[stage] * h, stage == 0);
             for j in 0..nu {
-                let u = match stage {
-                    0 => iv.u0[j],
-                    3 => iv.u1[j],
-                    _ => 0.5 * (iv.u0[j] + iv.u1[j]),
-                };
-                self.us[j] = u + iv.w.map_or(0.0, |w| w[j]);
+                self.us[j] = stage_input(iv.u0[j], iv.u1[j], stage) + iv.w.map_or(0.0, |w| w[j]);
             }
             let at = Point {
                 x: &self.xs,
@@ -576,25 +593,20 @@ impl Rk4 {
                 p: iv.p,
                 c: iv.c,
             };
-            if self.use_step {
-                model.step(
-                    &at,
-                    StepOutputs {
-                        f: &mut self.f,
-                        g: &mut self.g,
-                        dfdx: &mut self.dfdx,
-                        dfdu: &mut self.dfdu,
-                        dfdp: &mut self.dfdp,
-                        dgdx: &mut self.dgdx,
-                        dgdp: &mut self.dgdp,
-                    },
-                );
-            } else {
-                model.f(&at, &mut self.f);
-                model.dfdx(&at, &mut self.dfdx);
-                model.dfdu(&at, &mut self.dfdu);
-                model.dfdp(&at, &mut self.dfdp);
-            }
+            first_order(
+                model,
+                self.use_step,
+                &at,
+                StepOutputs {
+                    f: &mut self.f,
+                    g: &mut self.g,
+                    dfdx: &mut self.dfdx,
+                    dfdu: &mut self.dfdu,
+                    dfdp: &mut self.dfdp,
+                    dgdx: &mut self.dgdx,
+                    dgdp: &mut self.dgdp,
+                },
+            );
             if !(all_finite(&self.f)
                 && all_finite(&self.dfdx)
                 && all_finite(&self.dfdu)

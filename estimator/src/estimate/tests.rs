@@ -296,13 +296,12 @@ fn derivatives_at<'a>(
     (e.cost, e.gradient.unwrap(), e.information.unwrap(), obj)
 }
 
-#[test]
-fn gradient_of_each_cost_equals_central_difference_of_the_cost() {
-    let case = Case::light(Side::Left, 5);
+/// The gradient of each cost from `sens` equals the central difference of the cost itself
+/// within `rel` of the entry plus `abs` of the gradient's norm.
+fn assert_gradient_matches_cost_differences(case: &Case, sens: Sensitivities, rel: f64, abs: f64) {
     let setup = case.setup(&Settings::default());
-    let theta = near_truth(&case);
+    let theta = near_truth(case);
     for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
-        let sens = Sensitivities::FdCentral { rel_step: 1e-5 };
         let (_, grad, _, mut obj) = derivatives_at(&setup, mode, sens, &theta);
         let gnorm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
         assert!(gnorm > 1.0, "{mode:?}: θ must be away from the optimum");
@@ -315,12 +314,18 @@ fn gradient_of_each_cost_equals_central_difference_of_the_cost() {
             let cm = obj.evaluate_fixed(&tp, false).cost;
             let fd = (cp - cm) / (2.0 * h);
             assert!(
-                (fd - grad[i]).abs() <= 2e-4 * grad[i].abs() + 1e-7 * gnorm,
-                "{mode:?} θ_{i}: gradient {} vs central difference {fd}",
+                (fd - grad[i]).abs() <= rel * grad[i].abs() + abs * gnorm,
+                "{mode:?} {sens:?} θ_{i}: gradient {} vs central difference {fd}",
                 grad[i]
             );
         }
     }
+}
+
+#[test]
+fn gradient_of_each_cost_equals_central_difference_of_the_cost() {
+    let sens = Sensitivities::FdCentral { rel_step: 1e-5 };
+    assert_gradient_matches_cost_differences(&Case::light(Side::Left, 5), sens, 2e-4, 1e-7);
 }
 
 #[test]
@@ -530,27 +535,7 @@ fn analytic_sensitivities_of_the_quaternion_model_equal_central_differences() {
 #[test]
 fn analytic_gradient_of_each_cost_equals_central_difference_of_the_cost() {
     let case = Case::light(Side::Right, 24);
-    let setup = case.setup(&Settings::default());
-    let theta = near_truth(&case);
-    for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
-        let (_, grad, _, mut obj) = derivatives_at(&setup, mode, Sensitivities::Analytic, &theta);
-        let gnorm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
-        assert!(gnorm > 1.0, "{mode:?}: θ must be away from the optimum");
-        for i in 0..theta.len() {
-            let h = 1e-4 * theta[i].abs().max(0.01);
-            let mut tp = theta.clone();
-            tp[i] += h;
-            let cp = obj.evaluate_fixed(&tp, false).cost;
-            tp[i] -= 2.0 * h;
-            let cm = obj.evaluate_fixed(&tp, false).cost;
-            let fd = (cp - cm) / (2.0 * h);
-            assert!(
-                (fd - grad[i]).abs() <= 2e-5 * grad[i].abs() + 1e-8 * gnorm,
-                "{mode:?} θ_{i}: analytic gradient {} vs central difference {fd}",
-                grad[i]
-            );
-        }
-    }
+    assert_gradient_matches_cost_differences(&case, Sensitivities::Analytic, 2e-5, 1e-8);
 }
 
 #[test]

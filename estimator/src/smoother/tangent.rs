@@ -45,7 +45,7 @@
 use telemark_models::{Model, Point, StepOutputs};
 
 use super::linalg::{self, mul, mul_add};
-use super::{Estimate, Problem, SmootherError, all_finite, prefers_step};
+use super::{Estimate, Problem, SmootherError, all_finite, first_order, prefers_step, stage_input};
 
 /// Receives the sensitivities of [`Tangent::run`], sample by sample.
 pub(crate) trait TangentVisitor {
@@ -541,11 +541,7 @@ impl Tangent {
                 self.d[i * nq + i] += 1.0;
             }
             for j in 0..nu {
-                self.us[j] = match stage {
-                    0 => u0[j],
-                    3 => u1[j],
-                    _ => 0.5 * (u0[j] + u1[j]),
-                };
+                self.us[j] = stage_input(u0[j], u1[j], stage);
             }
             let at = Point {
                 x: &self.xs,
@@ -553,25 +549,20 @@ impl Tangent {
                 p: pr.p,
                 c: pr.c,
             };
-            if self.use_step {
-                model.step(
-                    &at,
-                    StepOutputs {
-                        f: &mut self.f,
-                        g: &mut self.g,
-                        dfdx: &mut self.fx,
-                        dfdu: &mut self.fu,
-                        dfdp: &mut self.fp,
-                        dgdx: &mut self.gx,
-                        dgdp: &mut self.gp,
-                    },
-                );
-            } else {
-                model.f(&at, &mut self.f);
-                model.dfdx(&at, &mut self.fx);
-                model.dfdu(&at, &mut self.fu);
-                model.dfdp(&at, &mut self.fp);
-            }
+            first_order(
+                model,
+                self.use_step,
+                &at,
+                StepOutputs {
+                    f: &mut self.f,
+                    g: &mut self.g,
+                    dfdx: &mut self.fx,
+                    dfdu: &mut self.fu,
+                    dfdp: &mut self.fp,
+                    dgdx: &mut self.gx,
+                    dgdp: &mut self.gp,
+                },
+            );
             model.d2fdxdx(&at, &mut self.txx);
             model.d2fdxdp(&at, &mut self.txp);
             model.d2fdudx(&at, &mut self.tux);
