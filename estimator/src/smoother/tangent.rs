@@ -17,6 +17,7 @@
 //! ```
 //! The last line is exact because the Joseph form `A P Aᵀ + K R Kᵀ` is stationary in `K` at the
 //! optimal gain, so `DK` drops out of `DP⁺`.
+//!
 //! Prediction: the RK4 map's Jacobian `[Φ Γ]` is differentiated along each direction through the
 //! four stages (offsets `c_i`, weights `w_i`, `D_i = ∂x_stage/∂(x, w)`) with the model's second
 //! derivatives `T^xx = ∂²f/∂x∂x`, `T^xp`, `T^ux = ∂²f/∂u∂x`, `T^up`:
@@ -27,6 +28,9 @@
 //! Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
 //! DP_{k+1} = B + Bᵀ + Φ DP⁺ Φᵀ,  B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ
 //! ```
+//! The stages carry `δdk_i M` rather than `δdk_i`, with `M = [P⁺ Φᵀ; Q_u Γᵀ]` (and `[P⁺; 0]`
+//! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products.
+//!
 //! RTS (only if asked for):
 //! ```text
 //! DK^s_k = (DP⁺_k Φ_kᵀ + P⁺_k DΦ_kᵀ − K^s_k DP_{k+1}) P_{k+1|k}⁻¹
@@ -35,6 +39,7 @@
 //! ```
 //! Since the base run is already smoothed, `x^s_{k+1} − x_{k+1|k}` is known in the forward
 //! pass, which stores only `c_k` (`nx × nθ` per sample).
+//!
 //! The base quantities (`P`, `K`, `S`, `ν`, `Φ`, `Γ`, `K^s`, …) are read from the [`Estimate`] of
 //! the run at the same θ; only the RK4 stages and the output Jacobians are evaluated again.
 //! Wrapping angle residuals does not change their derivatives.
@@ -103,7 +108,7 @@ pub(crate) struct Tangent {
     xks: Vec<f64>,
     a: Vec<f64>,
     ap: Vec<f64>,
-    da: Vec<f64>,
+    kdh: Vec<f64>,
     b: Vec<f64>,
     z: Vec<f64>,
     tmp: Vec<f64>,
@@ -209,7 +214,7 @@ impl Tangent {
             (&mut self.xks, nx * nx * nt),
             (&mut self.a, nx * nx),
             (&mut self.ap, nx * nx),
-            (&mut self.da, nx * nx * nt),
+            (&mut self.kdh, nx * nx * nt),
             (&mut self.b, nx * nx * nt),
             (&mut self.z, nx * nx * nt),
             (&mut self.tmp, nx * nt),
@@ -455,22 +460,15 @@ impl Tangent {
                 -*val
             };
         }
-        // G = K DH (nx × nx × nθ), B[i] = −(A P) G[i] (P Aᵀ = (A P)ᵀ).
-        mul(gain, dh, &mut self.da, nx, m, nx * nt);
+        // B[i] = −(A P) (K DH)[i], as P Aᵀ = (A P)ᵀ; `ap` holds −A P.
+        mul(gain, dh, &mut self.kdh, nx, m, nx * nt);
         mul(a_mat, p, &mut self.ap, nx, nx, nx);
+        for v in &mut self.ap {
+            *v = -*v;
+        }
         for i in 0..nx {
             let r = i * nx * nt..(i + 1) * nx * nt;
-            mul(
-                &self.ap,
-                &self.da[r.clone()],
-                &mut self.b[r.clone()],
-                nx,
-                nx,
-                nt,
-            );
-            for val in &mut self.b[r] {
-                *val = -*val;
-            }
+            mul(&self.ap, &self.kdh[r.clone()], &mut self.b[r], nx, nx, nt);
         }
         congruence(&self.a, &self.dpp, &mut self.dpf, &mut self.z, nx, nt);
         add_symmetric_part(&mut self.dpf, &self.b, nx, nt);
