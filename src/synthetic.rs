@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
+use telemark_estimator::estimate as est;
 use telemark_estimator::sim::{self, JumpConfig, SensorErrors, Side};
 
 use crate::formats::field::{Date, field_ned};
@@ -57,25 +58,20 @@ pub struct WrittenRecording {
     pub truth_attitude: PathBuf,
 }
 
-/// The phases file of a simulated jump. The skis are in the in-run track at −γ from the first
-/// sample, so the straight-ramp pseudo measurements start there.
+/// The phases file of a simulated jump: [`est::Phases::from_simulated`] (the skis are in the
+/// in-run track at −γ from the first sample, so the straight-ramp pseudo measurements start
+/// there), with the static windows clipped to the recording.
 fn phases_of(jump: &sim::SimulatedJump) -> Phases {
-    let p = &jump.phases;
     let (first, last) = (jump.time[0], jump.time[jump.time.len() - 1]);
-    Phases {
-        inrun_start: first,
-        transition_start: p.transition_start,
-        table_start: p.table_start,
-        takeoff: p.takeoff,
-        // The simulator's last rest runs to the end of its timeline, past the last sample.
-        static_windows: p
-            .static_windows
-            .iter()
-            .map(|(a, b)| [a.max(first), b.min(last)])
-            .filter(|[a, b]| b > a)
-            .collect(),
-        ..Phases::default()
-    }
+    let mut p = est::Phases::from_simulated(jump);
+    // The simulator's last rest runs to the end of its timeline, past the last sample.
+    p.static_windows = p
+        .static_windows
+        .iter()
+        .map(|&(a, b)| (a.max(first), b.min(last)))
+        .filter(|(a, b)| b > a)
+        .collect();
+    Phases::from(&p)
 }
 
 /// The 12 true parameters: the sensor's errors and the attitude at the recording's first sample.

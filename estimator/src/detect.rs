@@ -68,6 +68,7 @@ use std::fmt;
 use std::ops::Range;
 
 pub use crate::estimate::HillGeometry;
+use crate::phases::PhaseTimes;
 
 use stats::{Prefix, changepoint, noise_floor, rolling_std, window};
 use transition::{HumpSearch, MagSeries, fit, refine};
@@ -153,22 +154,6 @@ impl Default for DetectSettings {
     }
 }
 
-/// Detected phase boundaries on the recording's time axis, s (the fields of the simulator's
-/// [`crate::sim::PhaseTimes`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct DetectedPhases {
-    /// The skis start sliding down the ramp (end of the start stillness).
-    pub inrun_start: f64,
-    /// End of the straight ramp (pitch −γ).
-    pub transition_start: f64,
-    /// Start of the straight take-off table (pitch −α).
-    pub table_start: f64,
-    pub takeoff: f64,
-    pub landing: f64,
-    /// Intervals `[start, end]` in which the skis are at rest (gyro-bias guess, §3.4).
-    pub static_windows: Vec<(f64, f64)>,
-}
-
 /// The figures the consistency check was made on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Confidence {
@@ -229,7 +214,7 @@ impl fmt::Display for DetectWarning {
 /// One jump's detection.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Detection {
-    pub phases: DetectedPhases,
+    pub phases: PhaseTimes,
     pub confidence: Confidence,
     pub warnings: Vec<DetectWarning>,
 }
@@ -320,7 +305,7 @@ pub fn split_jumps(
     }
     let s = Signals::new(time, gyro, accel, mag, settings)?;
     let statics = s.static_windows(settings);
-    let mut found: Vec<(DetectedPhases, Confidence, Vec<DetectWarning>)> = Vec::new();
+    let mut found: Vec<(PhaseTimes, Confidence, Vec<DetectWarning>)> = Vec::new();
     let mut notes: Vec<DetectWarning> = Vec::new();
     let mut busy_until = f64::NEG_INFINITY;
     for start in s.free_fall_starts(settings) {
@@ -412,7 +397,7 @@ fn total(windows: &[(f64, f64)]) -> f64 {
 }
 
 enum Candidate {
-    Jump(Box<DetectedPhases>, Box<Confidence>, Vec<DetectWarning>),
+    Jump(Box<PhaseTimes>, Box<Confidence>, Vec<DetectWarning>),
     NotAJump { time: f64, reason: String },
     Doubtful { takeoff: f64, reasons: Vec<String> },
 }
@@ -773,7 +758,7 @@ impl<'a> Signals<'a> {
             }
         };
         Candidate::Jump(
-            Box::new(DetectedPhases {
+            Box::new(PhaseTimes {
                 inrun_start,
                 transition_start,
                 table_start,
@@ -783,43 +768,6 @@ impl<'a> Signals<'a> {
             }),
             Box::new(confidence),
             warnings,
-        )
-    }
-}
-
-impl DetectedPhases {
-    /// The phases as the estimator takes them. Its `inrun_start` is where the skis are first in
-    /// the in-run track at the ramp's gradient: when they rest before sliding (a static window
-    /// ending at the detected in-run start), they already rest in the track, so that window's
-    /// start; otherwise the detected in-run start.
-    pub fn for_estimation(&self) -> crate::estimate::Phases {
-        let rest = self
-            .static_windows
-            .iter()
-            // Static windows end up to half a quiet window before the motion starts.
-            .find(|w| w.1 <= self.inrun_start && self.inrun_start - w.1 < 1.0);
-        crate::estimate::Phases {
-            inrun_start: rest.map_or(self.inrun_start, |w| w.0),
-            transition_start: self.transition_start,
-            table_start: self.table_start,
-            takeoff: self.takeoff,
-            static_windows: self.static_windows.clone(),
-        }
-    }
-}
-
-impl fmt::Display for DetectedPhases {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "in-run {:.2} s, transition {:.2} s, table {:.2} s, take-off {:.2} s, landing {:.2} s, \
-             {} static window(s)",
-            self.inrun_start,
-            self.transition_start,
-            self.table_start,
-            self.takeoff,
-            self.landing,
-            self.static_windows.len()
         )
     }
 }

@@ -27,7 +27,9 @@
 //! in the in-run track at the ramp's gradient — for the simulator, whose skis already rest in the
 //! track at −γ during its first static window, that is the first sample
 //! ([`Phases::from_simulated`] sets it to 0 in that case), so the pseudo attitude also covers the
-//! resting period and the recording "starts on the in-run".
+//! resting period and the recording "starts on the in-run". [`Phases::from_times`] makes the
+//! phases from the physical [`PhaseTimes`] (simulated or detected), with the rule of
+//! [`TrackRest`] for `inrun_start`.
 //!
 //! # Costs
 //! [`CostMode`]: `Pem` (the default, see its docs for the comparison), `Paper` (Eqs. 10–11 on the
@@ -51,6 +53,7 @@ use std::f64::consts::PI;
 use telemark_models::Model;
 
 use crate::lm::{self, Bounds, CramerRao, CramerRaoError, CramerRaoSettings, IterationRecord};
+use crate::phases::PhaseTimes;
 use crate::sim::SimulatedJump;
 use crate::smoother::{Measurements, Noise, SmootherError};
 
@@ -123,24 +126,60 @@ pub struct Phases {
     pub static_windows: Vec<(f64, f64)>,
 }
 
+/// Which static window [`Phases::from_times`] takes as the skis' rest in the in-run track before
+/// they start sliding. The simulator's and the detector's windows are made differently, so each
+/// has its rule; both give the rest's start when there is such a rest, else the in-run start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TrackRest {
+    /// The simulator's windows (the rule of [`Phases::from_simulated`]): its skis rest in the track
+    /// at −γ from the first sample on when the first static window runs from `recording_start`
+    /// (or earlier) to the in-run start (or later); `inrun_start` is then `recording_start`.
+    FirstWindowFromRecordingStart { recording_start: f64 },
+    /// Detected windows: they end up to half a quiet window before the motion starts, so a window
+    /// ending less than 1 s before (or at) the in-run start is the rest in the track;
+    /// `inrun_start` is then that window's start.
+    WindowEndingAtInrun,
+}
+
 impl Phases {
-    /// The phases of a simulated jump. The simulator's skis rest in the in-run track at −γ from
-    /// the first sample on (its first static window), so `inrun_start` is the recording's start
-    /// whenever that window exists, otherwise the simulator's `inrun_start`.
-    pub fn from_simulated(jump: &SimulatedJump) -> Self {
-        let p = &jump.phases;
-        let t0 = jump.time.first().copied().unwrap_or(0.0);
-        let rests_in_track = p
-            .static_windows
-            .first()
-            .is_some_and(|&(a, b)| a <= t0 && b >= p.inrun_start);
+    /// The phases as the estimator takes them, from the physical phase times. `inrun_start` is
+    /// where the skis are first in the in-run track at the ramp's gradient: when they rest in the
+    /// track before sliding (the window `rest` picks), the start of that rest; otherwise
+    /// `times.inrun_start`, where they start sliding. The other boundaries and the static windows
+    /// are taken as they are.
+    pub fn from_times(times: &PhaseTimes, rest: TrackRest) -> Self {
+        let inrun = times.inrun_start;
+        let rest_start = match rest {
+            TrackRest::FirstWindowFromRecordingStart { recording_start } => times
+                .static_windows
+                .first()
+                .is_some_and(|&(a, b)| a <= recording_start && b >= inrun)
+                .then_some(recording_start),
+            TrackRest::WindowEndingAtInrun => times
+                .static_windows
+                .iter()
+                .find(|w| w.1 <= inrun && inrun - w.1 < 1.0)
+                .map(|w| w.0),
+        };
         Self {
-            inrun_start: if rests_in_track { t0 } else { p.inrun_start },
-            transition_start: p.transition_start,
-            table_start: p.table_start,
-            takeoff: p.takeoff,
-            static_windows: p.static_windows.clone(),
+            inrun_start: rest_start.unwrap_or(inrun),
+            transition_start: times.transition_start,
+            table_start: times.table_start,
+            takeoff: times.takeoff,
+            static_windows: times.static_windows.clone(),
         }
+    }
+
+    /// The phases of a simulated jump: [`Phases::from_times`] with
+    /// [`TrackRest::FirstWindowFromRecordingStart`] from the first sample, so `inrun_start` is the
+    /// recording's start whenever the simulator's first static window exists, otherwise the
+    /// simulator's `inrun_start`.
+    pub fn from_simulated(jump: &SimulatedJump) -> Self {
+        let recording_start = jump.time.first().copied().unwrap_or(0.0);
+        Self::from_times(
+            &jump.phases,
+            TrackRest::FirstWindowFromRecordingStart { recording_start },
+        )
     }
 }
 

@@ -4,5 +4,6 @@
 pub mod detect;
 pub mod estimate;
 pub mod lm;
+pub mod phases;
 pub mod sim;
 pub mod smoother;

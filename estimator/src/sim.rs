@@ -19,6 +19,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
 
+use crate::phases::PhaseTimes;
 use accel::Glide;
 use curve::{Channel, Knots, Wobble};
 
@@ -418,22 +419,6 @@ fn stream(seed: u64, tag: u64, side: Side) -> u64 {
         Side::Left => seed ^ tag,
         Side::Right => seed ^ tag ^ RIGHT_STREAM,
     }
-}
-
-/// True phase boundaries on the recording's time axis, s.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PhaseTimes {
-    /// The skis start moving down the ramp; before it they rest in the track at pitch −γ.
-    pub inrun_start: f64,
-    /// End of the straight ramp (pitch −γ, roll = yaw = 0 from the first sample up to here).
-    pub transition_start: f64,
-    /// Start of the take-off table (pitch −α, roll = yaw = 0 from here to `takeoff`).
-    pub table_start: f64,
-    pub takeoff: f64,
-    pub landing: f64,
-    /// Intervals in which the ski does not move at all: resting at the start and lying on the
-    /// ground at the end (each only if its duration is positive).
-    pub static_windows: Vec<(f64, f64)>,
 }
 
 /// A simulated recording with its truth. All series have one entry per sample.

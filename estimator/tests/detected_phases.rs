@@ -4,7 +4,9 @@
 //! practically the same estimates.
 
 use telemark_estimator::detect::{DetectSettings, detect};
-use telemark_estimator::estimate::{self, HillGeometry, MlEstimate, Phases, Recording, Settings};
+use telemark_estimator::estimate::{
+    self, HillGeometry, MlEstimate, Phases, Recording, Settings, TrackRest,
+};
 use telemark_estimator::sim::{self, JumpConfig, Side, SimulatedJump};
 use telemark_models::SkiEuler;
 
@@ -62,7 +64,10 @@ fn detected_phases_give_estimates_as_good_as_true_phases() {
                 )
                 .expect("the estimate runs")
             };
-            let detected = run(&detection.phases.for_estimation());
+            let detected = run(&Phases::from_times(
+                &detection.phases,
+                TrackRest::WindowEndingAtInrun,
+            ));
             let truth_run = run(&Phases::from_simulated(&jump));
             assert!(
                 detected.converged,

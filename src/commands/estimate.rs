@@ -7,7 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use rayon::prelude::*;
 use telemark_estimator::detect::{DetectSettings, split_jumps};
 use telemark_estimator::estimate::{
-    self as est, CostMode, HillGeometry, MlEstimate, Sensitivities, Settings,
+    self as est, CostMode, HillGeometry, MlEstimate, Sensitivities, Settings, TrackRest,
 };
 use telemark_estimator::lm::IterationRecord;
 use telemark_models::{Model, Point};
@@ -163,16 +163,6 @@ fn channels(rec: &Recording) -> est::Recording {
     r
 }
 
-fn estimator_phases(p: &Phases) -> est::Phases {
-    est::Phases {
-        inrun_start: p.inrun_start,
-        transition_start: p.transition_start,
-        table_start: p.table_start,
-        takeoff: p.takeoff,
-        static_windows: p.static_windows.iter().map(|w| (w[0], w[1])).collect(),
-    }
-}
-
 fn log_line(names: &[String], rec: &IterationRecord) -> String {
     let outcome = if rec.accepted {
         "accepted".to_owned()
@@ -238,15 +228,10 @@ pub fn detect_jumps(rec: &Recording, hill: &Hill) -> Result<Vec<DetectedJump>> {
         .into_iter()
         .map(|segment| {
             let detection = segment.detection;
-            let p = detection.phases.for_estimation();
-            let phases = Phases {
-                inrun_start: p.inrun_start,
-                transition_start: p.transition_start,
-                table_start: p.table_start,
-                takeoff: p.takeoff,
-                static_windows: p.static_windows.iter().map(|(a, b)| [*a, *b]).collect(),
-                ..Phases::default()
-            };
+            let phases = Phases::from(&est::Phases::from_times(
+                &detection.phases,
+                TrackRest::WindowEndingAtInrun,
+            ));
             let what = if count == 1 {
                 "phases detected from the recording".to_owned()
             } else {
@@ -424,7 +409,7 @@ fn estimate_jump(
     check_mag_norm(rec, opts.units.mag, norm)?;
 
     let input = channels(rec);
-    let est_phases = estimator_phases(phases);
+    let est_phases = est::Phases::from(phases);
     let geometry = HillGeometry {
         gamma: opts.hill.inrun_angle_deg.to_radians(),
         alpha: opts.hill.takeoff_angle_deg.to_radians(),

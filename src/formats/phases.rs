@@ -16,6 +16,7 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use telemark_estimator::estimate;
 use toml::Spanned;
 
 use super::recording::Recording;
@@ -205,6 +206,33 @@ impl Phases {
             return Ok(vec![Warning::NoStaticWindow { path: self.path() }]);
         }
         Ok(Vec::new())
+    }
+}
+
+/// The phases as the estimator takes them (the same times; the windows as pairs).
+impl From<&Phases> for estimate::Phases {
+    fn from(p: &Phases) -> Self {
+        Self {
+            inrun_start: p.inrun_start,
+            transition_start: p.transition_start,
+            table_start: p.table_start,
+            takeoff: p.takeoff,
+            static_windows: p.static_windows.iter().map(|&[a, b]| (a, b)).collect(),
+        }
+    }
+}
+
+/// The estimator's phases as a phases file would give them, made in memory (no [`Source`]).
+impl From<&estimate::Phases> for Phases {
+    fn from(p: &estimate::Phases) -> Self {
+        Self {
+            inrun_start: p.inrun_start,
+            transition_start: p.transition_start,
+            table_start: p.table_start,
+            takeoff: p.takeoff,
+            static_windows: p.static_windows.iter().map(|&(a, b)| [a, b]).collect(),
+            source: Source::default(),
+        }
     }
 }
 

@@ -5,6 +5,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use super::*;
+use crate::estimate::{Phases, TrackRest};
 use crate::sim::{JumpConfig, Side, SimulatedJump, simulate};
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
@@ -410,7 +411,7 @@ fn detect_doubts_a_jump_on_the_wrong_hill() {
         "{c:?}"
     );
     // As the estimator takes them: the skis rest in the track from the first sample.
-    let e = d.phases.for_estimation();
+    let e = Phases::from_times(&d.phases, TrackRest::WindowEndingAtInrun);
     assert_eq!(e.inrun_start, rec.time[0]);
     assert_eq!(e.takeoff, d.phases.takeoff);
     assert_eq!(e.static_windows, d.phases.static_windows);
