@@ -271,7 +271,7 @@ pub struct SimulatedSession {
 
 /// Simulates a session: the jumps of `configs` (one ski, one sensor: every jump gets the first
 /// config's sensor errors) one after the other, each from its rest in the in-run track to its
-/// skis lying on the ground, joined by [`SESSION_WALK_S`] of walking from the one pose to the
+/// skis lying on the ground, joined by `SESSION_WALK_S` of walking from the one pose to the
 /// next. The walk is built here from the simulator's frame conventions because the simulator
 /// models one jump only; it is continuous in attitude and rate at both ends, so the readings are
 /// those of one sensor that never stopped.

@@ -3,7 +3,7 @@
 //! Applied after the graph has shared its common subexpressions, so a pulled-out sum often
 //! turns out to be a node the model needs anyway (the factored derivative of a rate is the
 //! rate of another state). Whether factoring pays off depends on what else the function
-//! computes; [`crate::function`] keeps it per output only where the tape gets cheaper.
+//! computes; [`crate::model::lower_with_factoring`] keeps it per output only where the tape gets cheaper.
 
 use std::collections::HashMap;
 

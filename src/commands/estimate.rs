@@ -261,7 +261,7 @@ pub enum Outcome {
     /// folder itself.
     Single(Box<Estimated>),
     /// A session recording of several jumps, each estimated on its own samples and written into
-    /// `<out>/jump-01/`, `<out>/jump-02/`, … ([`jump_folder`]), in recording order.
+    /// `<out>/jump-01/`, `<out>/jump-02/`, … (`jump_folder`), in recording order.
     Session(Vec<JumpOutcome>),
 }
 
