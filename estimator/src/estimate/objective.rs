@@ -25,10 +25,13 @@ use crate::lm::{Evaluation, Objective};
 use crate::smoother::linalg::cholesky;
 use crate::smoother::{Estimate, Smoother, SmootherError};
 
-/// `b ← L⁻¹ b` for the columns of the row-major `m × cols` matrix `b` (row operations, so the
-/// inner loops run along contiguous rows).
+/// `b ← L⁻¹ b` for the columns of the row-major matrix `b` of `cols` columns and its first
+/// `b.len() / cols ≤ m` rows (`L` is `m × m`; fewer rows solve for the leading part only, which
+/// forward substitution allows). Row operations, so the inner loops run along contiguous rows.
 fn solve_lower(l: &[f64], m: usize, b: &mut [f64], cols: usize) {
-    for i in 0..m {
+    let rows = b.len() / cols;
+    debug_assert!(rows <= m && b.len() == rows * cols);
+    for i in 0..rows {
         let (done, rest) = b.split_at_mut(i * cols);
         let bi = &mut rest[..cols];
         for (j, bj) in done.chunks_exact(cols).enumerate() {
@@ -511,8 +514,9 @@ impl Visit for CostDerivatives<'_> {
             let w = &mut ds[..m * m * nt];
             w.copy_from_slice(dcov);
             solve_lower(l, m, w, m * nt);
+            // Only Ŝ_rc with c ≤ r is used below, so each row is solved for its leading part.
             for r in 0..m {
-                solve_lower(l, m, &mut w[r * m * nt..(r + 1) * m * nt], nt);
+                solve_lower(l, m, &mut w[r * m * nt..(r * m + r + 1) * nt], nt);
             }
             for r in 0..m {
                 for c in 0..=r {

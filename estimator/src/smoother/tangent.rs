@@ -96,7 +96,6 @@ pub(crate) struct Tangent {
     rows: Vec<usize>,
     h: Vec<f64>,
     hp: Vec<f64>,
-    sinv: Vec<f64>,
     chol: Vec<f64>,
     dnu: Vec<f64>,
     dh: Vec<f64>,
@@ -146,6 +145,20 @@ pub(crate) struct Tangent {
 
 const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
 const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
+
+/// `block[r, nx + l] += src[r, l]`: adds a derivative with respect to the parameters (`rows × np`,
+/// row-major) to the parameter columns of a `rows × nθ` direction block, i.e. `src · E_p`.
+fn add_parameter_columns(block: &mut [f64], src: &[f64], nx: usize, nt: usize) {
+    let np = nt - nx;
+    if np == 0 {
+        return;
+    }
+    for (row, s) in block.chunks_exact_mut(nt).zip(src.chunks_exact(np)) {
+        for (b, v) in row[nx..].iter_mut().zip(s) {
+            *b += v;
+        }
+    }
+}
 
 /// `out[(i, j), a] = Σ_lm A_il D[(l, m), a] A_jm`: the congruence `A D_a Aᵀ` of every direction
 /// (`z` is `nx × nx × nt` scratch).
@@ -202,7 +215,6 @@ impl Tangent {
             (&mut self.dpf, nx * nx * nt),
             (&mut self.h, ny * nx),
             (&mut self.hp, ny * nx),
-            (&mut self.sinv, ny * ny),
             (&mut self.chol, ny * ny),
             (&mut self.dnu, ny * nt),
             (&mut self.dh, ny * nx * nt),
@@ -332,27 +344,16 @@ impl Tangent {
         let p = est.p_predicted(k);
         let gain = est.gain(k);
         let nu_k = est.innovation(k);
-        // S⁻¹ explicitly: m is small and it multiplies nx·nθ columns.
-        let chol = &mut self.chol[..m * m];
-        chol.copy_from_slice(est.innovation_cov(k));
-        linalg::cholesky(chol, m).ok_or(SmootherError::NotPositiveDefinite {
-            what: "innovation covariance",
-            k,
-            t: pr.t[k],
-        })?;
-        let sinv = &mut self.sinv[..m * m];
-        sinv.fill(0.0);
-        for i in 0..m {
-            sinv[i * m + i] = 1.0;
-        }
-        linalg::chol_solve(chol, m, sinv, m);
         // Dν = −(H Dx + G_p E_p)
         let dnu = &mut self.dnu[..m * nt];
         mul(h, &self.dxp, dnu, m, nx, nt);
         for (r, &i) in rows.iter().enumerate() {
-            for l in 0..np {
-                dnu[r * nt + nx + l] += self.gp[i * np + l];
-            }
+            add_parameter_columns(
+                &mut dnu[r * nt..(r + 1) * nt],
+                &self.gp[i * np..(i + 1) * np],
+                nx,
+                nt,
+            );
         }
         for v in dnu.iter_mut() {
             *v = -*v;
@@ -369,11 +370,7 @@ impl Tangent {
                 nx,
                 nt,
             );
-            for j in 0..nx {
-                for l in 0..np {
-                    out[j * nt + nx + l] += self.tgxp[(i * nx + j) * np + l];
-                }
-            }
+            add_parameter_columns(out, &self.tgxp[i * nx * np..(i + 1) * nx * np], nx, nt);
         }
         // V[i] = H DP[i] (nx × m × nθ), DS = H V + W + Wᵀ with W[r] = H P DH[r].
         let v = &mut self.v[..nx * m * nt];
@@ -404,8 +401,11 @@ impl Tangent {
         mul(h, v, ds, m, nx, m * nt);
         for r in 0..m {
             for s in 0..m {
-                for a in 0..nt {
-                    ds[(r * m + s) * nt + a] += w[(r * m + s) * nt + a] + w[(s * m + r) * nt + a];
+                let d = &mut ds[(r * m + s) * nt..(r * m + s + 1) * nt];
+                let wrs = &w[(r * m + s) * nt..(r * m + s + 1) * nt];
+                let wsr = &w[(s * m + r) * nt..(s * m + r + 1) * nt];
+                for ((d, x), y) in d.iter_mut().zip(wrs).zip(wsr) {
+                    *d += x + y;
                 }
             }
         }
@@ -419,10 +419,16 @@ impl Tangent {
         visit.innovation(k, dnu, ds);
         // Dx⁺ = Dx + DK ν + K Dν, where only DK ν is needed:
         // DK ν = (DP Hᵀ + P DHᵀ − K DS) S⁻¹ν = V w + P (DHᵀ w) − K (DS w), w = S⁻¹ ν.
+        let chol = &mut self.chol[..m * m];
+        chol.copy_from_slice(est.innovation_cov(k));
+        linalg::cholesky(chol, m).ok_or(SmootherError::NotPositiveDefinite {
+            what: "innovation covariance",
+            k,
+            t: pr.t[k],
+        })?;
         let wv = &mut self.white[..m];
-        for (r, wr) in wv.iter_mut().enumerate() {
-            *wr = (0..m).map(|s| sinv[r * m + s] * nu_k[s]).sum();
-        }
+        wv.copy_from_slice(nu_k);
+        linalg::chol_solve(chol, m, wv, 1);
         self.dxf.copy_from_slice(&self.dxp);
         let dht_w = &mut self.tmp;
         dht_w.fill(0.0);
@@ -518,7 +524,7 @@ impl Tangent {
         pr: &Problem,
         h: f64,
     ) -> Result<(), &'static str> {
-        let (nx, nu, np, nt) = (self.nx, self.nu, self.np, self.nt);
+        let (nx, nu, nt) = (self.nx, self.nu, self.nt);
         let nq = nx + nu;
         self.dj.fill(0.0);
         for stage in 0..4 {
@@ -574,24 +580,12 @@ impl Tangent {
             }
             // δk = A δxs + C E_p
             mul(&self.fx, &self.dxs, &mut self.dkv, nx, nx, nt);
-            for i in 0..nx {
-                for l in 0..np {
-                    self.dkv[i * nt + nx + l] += self.fp[i * np + l];
-                }
-            }
+            add_parameter_columns(&mut self.dkv, &self.fp, nx, nt);
             // δA = T^xx δxs + T^xp E_p, δB = T^ux δxs + T^up E_p
             mul(&self.txx, &self.dxs, &mut self.dfx, nx * nx, nx, nt);
             mul(&self.tux, &self.dxs, &mut self.dfu, nx * nu, nx, nt);
-            for row in 0..nx * nx {
-                for l in 0..np {
-                    self.dfx[row * nt + nx + l] += self.txp[row * np + l];
-                }
-            }
-            for row in 0..nx * nu {
-                for l in 0..np {
-                    self.dfu[row * nt + nx + l] += self.tup[row * np + l];
-                }
-            }
+            add_parameter_columns(&mut self.dfx, &self.txp, nx, nt);
+            add_parameter_columns(&mut self.dfu, &self.tup, nx, nt);
             // δdk M [i] = (D M)ᵀ δA[i] + M_uᵀ δB[i] (+ c A (δdk_{i−1} M))
             let nc = self.nc;
             let proj = &self.proj[..nq * nc];
@@ -659,16 +653,12 @@ impl Tangent {
 
     /// Prediction from `k` to `k + 1`: `Dx_{k+1}`, `DP_{k+1}` (and `DK^s_k` when stored).
     fn predict(&mut self, est: &Estimate, k: usize, backward: bool) {
-        let (nx, np, nt) = (self.nx, self.np, self.nt);
+        let (nx, nt) = (self.nx, self.nt);
         let phi = est.phi(k);
         let dxdp = est.dxdp(k);
         // Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
         mul(phi, &self.dxf, &mut self.dxp, nx, nx, nt);
-        for i in 0..nx {
-            for l in 0..np {
-                self.dxp[i * nt + nx + l] += dxdp[i * np + l];
-            }
-        }
+        add_parameter_columns(&mut self.dxp, dxdp, nx, nt);
         // B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ: the first nx columns of [DΦ DΓ] M.
         let nc = self.nc;
         for i in 0..nx {
@@ -785,9 +775,7 @@ impl Tangent {
                 for (r, i) in (0..ny).filter(|i| mask >> i & 1 == 1).enumerate() {
                     let out = &mut self.dres[r * nt..(r + 1) * nt];
                     mul(&self.gx[i * nx..(i + 1) * nx], &self.dxs_k, out, 1, nx, nt);
-                    for l in 0..np {
-                        out[nx + l] += self.gp[i * np + l];
-                    }
+                    add_parameter_columns(out, &self.gp[i * np..(i + 1) * np], nx, nt);
                     for v in out.iter_mut() {
                         *v = -*v;
                     }
