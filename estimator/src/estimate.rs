@@ -306,8 +306,8 @@ pub enum Sensitivities {
 }
 
 impl Default for Sensitivities {
-    /// Exact, and the cheapest: on a 45 s jump one Levenberg-Marquardt iteration costs about 5.3
-    /// smoother passes with `Analytic`, 13.6 with `FdForward` and 25 with `FdCentral`
+    /// Exact, and the cheapest: on a 45 s jump one Levenberg-Marquardt iteration costs about 4.8
+    /// smoother passes with `Analytic`, 13.5 with `FdForward` and 25 with `FdCentral`
     /// (instruction counts; `cargo bench --bench sensitivities` for times).
     fn default() -> Self {
         Sensitivities::Analytic
