@@ -579,3 +579,70 @@ fn detect_tolerates_gyro_scale_error_vibration_and_its_absence() {
         );
     }
 }
+
+/// Beyond the varied cases' ranges: sample rates of 50 and 400 Hz, and hills from γ 24° / α 6°
+/// to γ 40° / α 13° (γ − α from 14° to 32°), three jumps each, keep every boundary within the
+/// bars.
+#[test]
+fn detection_holds_at_other_rates_and_hill_gradients() {
+    let variants: [(f64, f64, f64); 6] = [
+        (50.0, 34.0, 10.5),
+        (400.0, 34.0, 10.5),
+        (100.0, 24.0, 6.0),
+        (100.0, 40.0, 13.0),
+        (100.0, 26.0, 12.0),
+        (100.0, 38.0, 6.0),
+    ];
+    let mut failures = Vec::new();
+    for (v, &(rate, gamma, alpha)) in variants.iter().enumerate() {
+        for seed in 0..3u64 {
+            let side = if seed % 2 == 0 {
+                Side::Left
+            } else {
+                Side::Right
+            };
+            let mut c = JumpConfig::paper_like(side, 700 + 10 * v as u64 + seed);
+            c.rate = rate;
+            c.hill.gamma = gamma * DEG;
+            c.hill.alpha = alpha * DEG;
+            let jump = simulate(&c).expect("valid config");
+            let label = format!("{rate} Hz, γ {gamma}°, α {alpha}°, seed {seed}");
+            let d = match detect(
+                &jump.time,
+                &jump.gyro,
+                &jump.accel,
+                &jump.mag,
+                hill_of(&c),
+                &DetectSettings::default(),
+            ) {
+                Ok(d) => d,
+                Err(e) => {
+                    failures.push(format!("{label}: {e}"));
+                    continue;
+                }
+            };
+            let (p, t) = (&d.phases, &jump.phases);
+            for (name, got, want, tol) in [
+                (
+                    "transition start",
+                    p.transition_start,
+                    t.transition_start,
+                    BOUNDARY_TOLERANCE,
+                ),
+                (
+                    "table start",
+                    p.table_start,
+                    t.table_start,
+                    BOUNDARY_TOLERANCE,
+                ),
+                ("take-off", p.takeoff, t.takeoff, BOUNDARY_TOLERANCE),
+                ("landing", p.landing, t.landing, LANDING_TOLERANCE),
+            ] {
+                if (got - want).abs() > tol {
+                    failures.push(format!("{label}: {name} {got:.3} s vs {want:.3} s"));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
