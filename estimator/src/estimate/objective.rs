@@ -485,7 +485,7 @@ impl Visit for CostDerivatives<'_> {
         // The weight's Cholesky factor: R_i or S_k.
         let l: &[f64] = if self.pem {
             let ls = &mut chol_s[..m * m];
-            ls.copy_from_slice(&self.base.cov[k * ny * ny..k * ny * ny + m * m]);
+            ls.copy_from_slice(self.base.cov_of(k));
             if cholesky(ls, m).is_none() {
                 self.failed = true;
                 return;

@@ -88,8 +88,11 @@ impl<M: Model + ?Sized> Context<'_, M> {
 pub(crate) struct Snapshot {
     /// `N × ny`: the first `m_k` entries of row `k` are the residuals, the rest zero.
     pub res: Vec<f64>,
-    /// `N × ny²`: the first `m_k²` entries are `S_k` (only with `with_cov`).
+    /// The `m_k × m_k` blocks `S_k` one after the other, sample `k`'s from `cov_start[k]` (only
+    /// with `with_cov`): mostly magnetometer-only samples, so far smaller than `N × ny²`.
     pub cov: Vec<f64>,
+    /// `N + 1` offsets into `cov`.
+    pub cov_start: Vec<usize>,
     /// `N × nx` smoothed states.
     pub xs: Vec<f64>,
     /// `Σ_k ½ (ν_kᵀ S_k⁻¹ ν_k + ln|S_k|)`.
@@ -103,9 +106,8 @@ impl Snapshot {
         let z: &Measurements = &ctx.setup.measurements;
         self.res.resize(n * ny, 0.0);
         self.xs.resize(n * nx, 0.0);
-        if ctx.with_cov {
-            self.cov.resize(n * ny * ny, 0.0);
-        }
+        self.cov.clear();
+        self.cov_start.clear();
         let angles = est.angle_outputs();
         for k in 0..n {
             let mask = est.observed(k);
@@ -128,13 +130,20 @@ impl Snapshot {
                 }
             }
             if ctx.with_cov {
-                let c = &mut self.cov[k * ny * ny..(k + 1) * ny * ny];
-                c.fill(0.0);
-                c[..m * m].copy_from_slice(est.innovation_cov(k));
+                self.cov_start.push(self.cov.len());
+                self.cov.extend_from_slice(est.innovation_cov(k));
             }
             self.xs[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
         }
+        if ctx.with_cov {
+            self.cov_start.push(self.cov.len());
+        }
         self.nll = est.nll();
+    }
+
+    /// `S_k` (`m_k × m_k`); only with `with_cov`.
+    pub fn cov_of(&self, k: usize) -> &[f64] {
+        &self.cov[self.cov_start[k]..self.cov_start[k + 1]]
     }
 }
 
@@ -230,9 +239,9 @@ impl<M: Model + ?Sized> Engine<M> for Analytic {
 struct Sens {
     /// `nθ × (N × ny)`, compact rows as [`Snapshot::res`].
     dres: Vec<f64>,
-    /// `nθ × (N × ny²)` (only with `with_cov`).
+    /// `nθ ×` the compact `S_k` blocks of [`Snapshot::cov`] (only with `with_cov`).
     dcov: Vec<f64>,
-    /// `nθ × (N × nx)`.
+    /// `nθ × (N × nx)` (only when the states are asked for).
     dxs: Vec<f64>,
 }
 
@@ -265,16 +274,17 @@ impl FiniteDifference {
         ctx: &Context<M>,
         theta: &[f64],
         base: &Snapshot,
+        states: bool,
     ) -> Result<(), SmootherError> {
         let nt = ctx.n_theta();
         let n = ctx.n();
         let ny = ctx.ny();
         let nx = ctx.setup.nx;
+        let ncov = base.cov.len();
         let out = &mut self.sens;
         out.dres.resize(nt * n * ny, 0.0);
-        out.dxs.resize(nt * n * nx, 0.0);
-        out.dcov
-            .resize(if ctx.with_cov { nt * n * ny * ny } else { 0 }, 0.0);
+        out.dxs.resize(if states { nt * n * nx } else { 0 }, 0.0);
+        out.dcov.resize(nt * ncov, 0.0);
         self.theta.clear();
         self.theta.extend_from_slice(theta);
         for i in 0..nt {
@@ -300,10 +310,12 @@ impl FiniteDifference {
                 denom,
                 Some(&ctx.angle_rows),
             );
-            let r = sl(n * nx);
-            difference(&mut out.dxs[r], &self.plus.xs, &other.xs, denom, None);
+            if states {
+                let r = sl(n * nx);
+                difference(&mut out.dxs[r], &self.plus.xs, &other.xs, denom, None);
+            }
             if ctx.with_cov {
-                let r = sl(n * ny * ny);
+                let r = sl(ncov);
                 difference(&mut out.dcov[r], &self.plus.cov, &other.cov, denom, None);
             }
         }
@@ -333,7 +345,7 @@ impl<M: Model + ?Sized> Engine<M> for FiniteDifference {
         states: bool,
         visit: &mut dyn Visit,
     ) -> Result<(), SmootherError> {
-        self.differences(ctx, theta, base)?;
+        self.differences(ctx, theta, base, states)?;
         let (nt, n, ny, nx) = (ctx.n_theta(), ctx.n(), ctx.ny(), ctx.setup.nx);
         self.block.resize(ny.max(nx) * nt, 0.0);
         self.cov_block
@@ -347,10 +359,10 @@ impl<M: Model + ?Sized> Engine<M> for FiniteDifference {
                     }
                 }
                 if ctx.with_cov {
+                    let (start, ncov) = (base.cov_start[k], base.cov.len());
                     for rs in 0..m * m {
                         for a in 0..nt {
-                            self.cov_block[rs * nt + a] =
-                                self.sens.dcov[(a * n + k) * ny * ny + rs];
+                            self.cov_block[rs * nt + a] = self.sens.dcov[a * ncov + start + rs];
                         }
                     }
                 }
