@@ -446,8 +446,14 @@ pub struct MlEstimate {
     pub correlated: Vec<bool>,
     /// The full bounds, or why they could not be computed.
     pub cramer_rao: Result<CramerRao, CramerRaoError>,
+    /// The optimiser converged and the innovations are consistent with their predicted
+    /// covariances ([`MlEstimate::innovation_consistency`] at most
+    /// [`MAX_INNOVATION_CONSISTENCY`]).
     pub converged: bool,
     pub status: lm::Status,
+    /// `Σ_k ν_kᵀ S_k⁻¹ ν_k / Σ_k m_k` at θ̂: the mean normalised innovation squared, about 1 when
+    /// the model, the noise settings and θ̂ explain the data.
+    pub innovation_consistency: f64,
     pub iterations: usize,
     pub evaluations: usize,
     /// Final cost (of the chosen mode, constants omitted).
@@ -478,6 +484,11 @@ impl MlEstimate {
         &self.states[k * self.nx..(k + 1) * self.nx]
     }
 }
+
+/// Above this mean normalised innovation squared an estimate is not called converged. A fit
+/// that explains the data gives about 1 (0.56-1.2 on simulated jumps); a local minimum far from
+/// the truth gives tens to hundreds; 4 means residuals twice their predicted σ on average.
+pub const MAX_INNOVATION_CONSISTENCY: f64 = 4.0;
 
 /// Runs the maximum-likelihood estimation of a prepared [`Setup`].
 pub fn run<M: Model + ?Sized>(
@@ -520,7 +531,17 @@ pub fn run<M: Model + ?Sized>(
         Err(_) => vec![0.0; n * n],
     };
     let (states, state_std, achievable_std) = obj.trajectory(&fit.theta, &cov)?;
+    let consistency = obj.innovation_consistency(&fit.theta)?;
     let mut warnings = setup.warnings.clone();
+    let consistent = consistency <= MAX_INNOVATION_CONSISTENCY;
+    if !consistent {
+        warnings.push(format!(
+            "the innovations are {consistency:.1} times their predicted variance (about 1 \
+             expected): the estimate has not explained the data, most likely a local minimum \
+             from a poor initial guess, or the recording does not fit the model (magnetic \
+             disturbance, wrong hill or phases); it is not reported as converged"
+        ));
+    }
     if let Err(e) = &cr {
         warnings.push(format!("no Cramér-Rao bounds: {e}"));
     }
@@ -538,8 +559,9 @@ pub fn run<M: Model + ?Sized>(
         at_bound,
         correlated,
         cramer_rao: cr,
-        converged: fit.converged,
+        converged: fit.converged && consistent,
         status: fit.status,
+        innovation_consistency: consistency,
         iterations: fit.iterations,
         evaluations: fit.evaluations,
         cost: fit.cost,

@@ -359,6 +359,33 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         }
     }
 
+    /// `Σ_k ν_kᵀ S_k⁻¹ ν_k / Σ_k m_k` at θ: about 1 when the model, the noise and θ explain the
+    /// data (each term is χ² with `m_k` degrees of freedom), far above where they do not.
+    pub fn innovation_consistency(&mut self, theta: &[f64]) -> Result<f64, EstimateError> {
+        let ny = self.ctx.ny();
+        let est = self.run_at(theta)?;
+        let (mut sum, mut count) = (0.0, 0usize);
+        let mut chol = vec![0.0; ny * ny];
+        let mut white = vec![0.0; ny];
+        for k in 0..est.len() {
+            let m = est.observed(k).count_ones() as usize;
+            if m == 0 {
+                continue;
+            }
+            let l = &mut chol[..m * m];
+            l.copy_from_slice(est.innovation_cov(k));
+            if cholesky(l, m).is_none() {
+                return Ok(f64::INFINITY);
+            }
+            let w = &mut white[..m];
+            w.copy_from_slice(est.innovation(k));
+            solve_lower(l, m, w, 1);
+            sum += w.iter().map(|v| v * v).sum::<f64>();
+            count += m;
+        }
+        Ok(if count == 0 { 1.0 } else { sum / count as f64 })
+    }
+
     /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each.
     #[allow(clippy::type_complexity)]
     pub fn trajectory(

@@ -768,6 +768,12 @@ fn paper_like_jumps_are_estimated_to_the_achievable_limit() {
             let case = paper_case(side, seed);
             let r = case.estimate(&Settings::default());
             assert!(r.converged, "seed {seed} {side:?}: {:?}", r.status);
+            // Each ν_kᵀ S_k⁻¹ ν_k is χ² with m_k degrees of freedom at a fit that explains the data.
+            assert!(
+                (0.8..1.25).contains(&r.innovation_consistency),
+                "seed {seed} {side:?}: innovation consistency {}",
+                r.innovation_consistency
+            );
             let truth = case.truth();
             let (sigma_truth, achievable_truth) = limit(&case);
             for i in 3..12 {
