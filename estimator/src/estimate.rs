@@ -42,6 +42,7 @@
 //! differences re-running the smoother with perturbed θ, behind one internal interface
 //! (`sensitivity::Engine`) that hands them to the costs sample by sample.
 
+mod calibration;
 mod measure;
 mod objective;
 mod sensitivity;

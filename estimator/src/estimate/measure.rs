@@ -2,6 +2,7 @@
 
 use telemark_models::{Model, Point};
 
+use super::calibration::{ellipsoid_guess, find_vector_sensor};
 use super::{EstimateError, HillGeometry, Phases, Recording, Settings, Setup, state_bounds};
 use crate::lm::Bounds;
 use crate::smoother::{MAX_OUTPUTS, Measurements, Noise};
@@ -255,6 +256,25 @@ pub fn prepare<M: Model + ?Sized>(
             if let Some(j) = b {
                 theta0[nx + j] = sum[i] / count as f64;
             }
+        }
+    }
+    // Magnetometer biases and scale factors from an ellipsoid fit of its readings.
+    if let Some(sensor) = find_vector_sensor(model, &inputs[..nu], &theta0[nx..], &c) {
+        let within = |j: usize, v: f64| v >= lower[nx + j] && v <= upper[nx + j];
+        match ellipsoid_guess(&sensor, &measurements, within) {
+            Ok((bias, scale)) => {
+                for a in 0..3 {
+                    theta0[nx + sensor.bias[a]] = bias[a];
+                    theta0[nx + sensor.scale[a]] = scale[a];
+                }
+            }
+            Err(why) => warnings.push(format!(
+                "no calibration guess from the readings of {}, {}, {} ({why}): their biases and \
+                 scale factors start at the definition's initial values",
+                model.outputs()[sensor.outputs[0]].name,
+                model.outputs()[sensor.outputs[1]].name,
+                model.outputs()[sensor.outputs[2]].name,
+            )),
         }
     }
     // Overrides.

@@ -155,7 +155,15 @@ fn measurements_follow_the_phases() {
 fn initial_guess_from_static_windows_and_pseudo_attitude() {
     let case = Case::light(Side::Right, 4);
     let setup = case.setup(&Settings::default());
-    assert!(setup.warnings.is_empty(), "{:?}", setup.warnings);
+    // This short recording turns too little for the magnetometer's ellipsoid fit (see
+    // `magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum`): that is the only
+    // warning.
+    assert_eq!(setup.warnings.len(), 1, "{:?}", setup.warnings);
+    assert!(
+        setup.warnings[0].contains("no calibration guess from the readings of mag_x"),
+        "{:?}",
+        setup.warnings
+    );
     assert_eq!(&setup.theta0[..3], &[0.0, -case.hill.gamma, 0.0]);
     // Mean gyro over the static windows: within 4 σ_ω/√N of the true bias.
     let n_static = case
@@ -174,7 +182,7 @@ fn initial_guess_from_static_windows_and_pseudo_attitude() {
         let (guess, truth) = (setup.theta0[3 + i], case.jump.errors.gyro_bias[i]);
         assert!((guess - truth).abs() < tol, "bias {i}: {guess} vs {truth}");
     }
-    // Magnetometer parameters from the definition (0).
+    // Magnetometer parameters from the definition (0), as the fit was refused.
     assert_eq!(&setup.theta0[6..], &[0.0; 6]);
     // Bounds from the definition, angles in [-π, π].
     assert_eq!(setup.bounds.lower[0], -std::f64::consts::PI);
@@ -1054,4 +1062,77 @@ fn pseudo_std_report() {
             100.0 * gyro
         );
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Magnetometer calibration guess
+// ---------------------------------------------------------------------------------------------
+
+/// The ellipsoid fit finds the ski model's magnetometer from its derivatives and, on paper-like
+/// jumps (both skis), gives a starting point whose cost is a small fraction of that of the
+/// definition's zero biases and scale errors (the sensor errors drawn are 20-30 µT and 5-10 %);
+/// readings of a sensor that never turns give no usable guess. The guess is rough: the ski's z axis
+/// (through the sole) turns least, so its bias and scale are the least determined.
+#[test]
+fn magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum() {
+    use super::calibration::{ellipsoid_guess, find_vector_sensor};
+    for (side, seed) in [(Side::Left, 41), (Side::Right, 42), (Side::Left, 43)] {
+        let case = paper_case(side, seed);
+        let setup = case.setup(&Settings::default());
+        let sensor = find_vector_sensor(&SkiEuler, &[0.0; 3], &[0.0; 9], &setup.constants)
+            .expect("the ski model has a magnetometer");
+        assert_eq!(sensor.outputs, [3, 4, 5]);
+        assert_eq!((sensor.bias, sensor.scale), ([3, 4, 5], [6, 7, 8]));
+        let field: f64 = setup.constants.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((sensor.radius - field).abs() < 1e-9 * field);
+        let (bias, _) = ellipsoid_guess(&sensor, &setup.measurements, |_, _| true).unwrap();
+        let e = &case.jump.errors;
+        for a in 0..3 {
+            assert!(
+                (bias[a] - e.mag_bias[a]).abs() < 0.5 * e.mag_bias[a].abs(),
+                "{side:?} {seed}: bias {a} {} vs {}",
+                bias[a],
+                e.mag_bias[a]
+            );
+            assert_eq!(
+                setup.theta0[3 + 3 + a],
+                bias[a],
+                "used as the initial guess"
+            );
+        }
+        let mut zeroed = setup.theta0.clone();
+        zeroed[6..].fill(0.0);
+        let mut cost = CostFunction::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
+        let (guessed, plain) = (
+            cost.evaluate(&setup.theta0, false).cost,
+            cost.evaluate(&zeroed, false).cost,
+        );
+        let optimum = case.estimate(&Settings::default()).cost;
+        println!(
+            "{side:?} {seed}: cost at the guess {guessed:.0}, at zero {plain:.0}, optimum {optimum:.0}"
+        );
+        assert!(
+            guessed - optimum < 0.1 * (plain - optimum),
+            "{side:?} {seed}: cost at the guess {guessed}, at zero {plain}, optimum {optimum}"
+        );
+    }
+    // A sensor that never turns: every reading the same up to 1 µT of white noise.
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let case = Case::light(Side::Left, 44);
+    let setup = case.setup(&Settings::default());
+    let sensor = find_vector_sensor(&SkiEuler, &[0.0; 3], &[0.0; 9], &setup.constants).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(44);
+    let noise = Normal::new(0.0, 1.0).unwrap();
+    let mut still = crate::smoother::Measurements::new(2000, 6);
+    for k in 0..2000 {
+        for (i, v) in [20.0, 1.0, 44.0].into_iter().enumerate() {
+            still.set(k, 3 + i, v + noise.sample(&mut rng));
+        }
+    }
+    // The noise ball is itself a small sphere, which the scale-factor bounds rule out.
+    let b = &setup.bounds;
+    let within = |j: usize, v: f64| v >= b.lower[3 + j] && v <= b.upper[3 + j];
+    let fit = ellipsoid_guess(&sensor, &still, within);
+    assert!(fit.is_err(), "{fit:?}");
 }
