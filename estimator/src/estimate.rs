@@ -274,10 +274,10 @@ pub enum CostMode {
     Fem,
     /// The exact Gaussian likelihood by the prediction-error decomposition,
     /// `½ Σ_k (ν_kᵀ S_k⁻¹ ν_k + ln|S_k|)` with the filter's own `S_k`; no relaxation. The default:
-    /// on simulated paper-like jumps (test `cost_mode_comparison`, 5 seeds) it converges in ~6
-    /// iterations (fem ~13, paper ~25 and once not within 50), its Cramér-Rao σ are honest
-    /// (mean square of the normalised errors ≈ 1; fem ≈ 11, paper ≈ 900), and it is the most
-    /// accurate (max magnetometer-parameter deviation 8 % vs 21 % and 270 %).
+    /// on simulated paper-like jumps (test `cost_mode_comparison`, 5 seeds) it converges in ~5
+    /// iterations (fem and paper ~10), its Cramér-Rao σ are honest (mean square of the
+    /// normalised errors ≈ 1; fem and paper ≈ 11), and it is the most accurate (max
+    /// magnetometer-parameter deviation 8 % vs 21 % and 30 %).
     #[default]
     Pem,
 }
