@@ -195,18 +195,25 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         true
     }
 
-    /// Visits the sensitivities at θ (base snapshot and smoother run at θ first).
+    /// Both the smoother's run and the base snapshot at θ, as the engines need them (the
+    /// snapshot may be cached from an earlier run at θ while the smoother has moved on).
+    fn run_and_base_at(&mut self, theta: &[f64]) -> Result<(), SmootherError> {
+        self.run_at(theta)?;
+        if self.base_theta.as_deref() != Some(theta) {
+            self.base.fill(&self.ctx, self.smoother.estimate());
+            self.base_theta = Some(theta.to_vec());
+        }
+        Ok(())
+    }
+
+    /// Visits the sensitivities at θ.
     fn visit_sensitivities(
         &mut self,
         theta: &[f64],
         states: bool,
         visit: &mut dyn Visit,
     ) -> Result<(), SmootherError> {
-        if !self.ensure_base(theta) {
-            self.run_at(theta)?;
-        }
-        // The snapshot may be cached from an earlier run at θ; the engine needs the run itself.
-        self.run_at(theta)?;
+        self.run_and_base_at(theta)?;
         self.engine.compute(
             &self.ctx,
             theta,
@@ -225,9 +232,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             return Some((g.clone(), h.clone()));
         }
         self.derivatives = None;
-        if !self.ensure_base(theta) || self.run_at(theta).is_err() {
-            return None;
-        }
+        self.run_and_base_at(theta).ok()?;
         let nt = self.ctx.n_theta();
         let mut scratch = std::mem::take(&mut self.scratch);
         let base = std::mem::take(&mut self.base);

@@ -132,7 +132,6 @@ pub(crate) struct Tangent {
     /// `[DΦ DΓ] M`, `nx × nc × nθ`.
     dj: Vec<f64>,
     nc: usize,
-    ppinv: Vec<f64>,
     // Backward pass.
     /// `c_k = Dx⁺_k + DK^s_k (x^s_{k+1} − x_{k+1|k}) − K^s_k Dx_{k+1|k}` (`N × nx × nθ`), so
     /// that the backward pass is `Dx^s_k = c_k + K^s_k Dx^s_{k+1}`.
@@ -140,7 +139,6 @@ pub(crate) struct Tangent {
     dxs_next: Vec<f64>,
     dxs_k: Vec<f64>,
     dres: Vec<f64>,
-    ev: Vec<f64>,
 }
 
 const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
@@ -247,11 +245,9 @@ impl Tangent {
             (&mut self.ddk, nx * 2 * nx * nt),
             (&mut self.ddk_prev, nx * 2 * nx * nt),
             (&mut self.dj, nx * 2 * nx * nt),
-            (&mut self.ppinv, nx * nx),
             (&mut self.dxs_next, nx * nt),
             (&mut self.dxs_k, nx * nt),
             (&mut self.dres, ny * nt),
-            (&mut self.ev, nx),
         ] {
             v.resize(len, 0.0);
         }
@@ -698,25 +694,17 @@ impl Tangent {
             }
         }
         mul_add(ks, &self.dpp, x, nx, nx, nx * nt, -1.0);
-        self.ppinv.fill(0.0);
-        for i in 0..nx {
-            self.ppinv[i * nx + i] = 1.0;
-        }
-        linalg::chol_solve(est.p_predicted_cholesky(k + 1), nx, &mut self.ppinv, nx);
         // DK^s_k = X P⁻¹ only multiplies e = x^s_{k+1} − x_{k+1|k} (known: the base run is
-        // smoothed already), so c_k += DK^s_k e − K^s_k Dx_{k+1|k}.
-        for ((e, s), p) in self
-            .ev
+        // smoothed already), so c_k += X (P⁻¹ e) − K^s_k Dx_{k+1|k}; one solve gives P⁻¹ e.
+        let pe = &mut self.white[..nx];
+        for ((e, s), p) in pe
             .iter_mut()
             .zip(est.x_smoothed(k + 1))
             .zip(est.x_predicted(k + 1))
         {
             *e = s - p;
         }
-        let pe = &mut self.white[..nx];
-        for (t, pt) in pe.iter_mut().enumerate() {
-            *pt = (0..nx).map(|j| self.ppinv[t * nx + j] * self.ev[j]).sum();
-        }
+        linalg::chol_solve(est.p_predicted_cholesky(k + 1), nx, pe, 1);
         let c = &mut self.stored[k * nx * nt..(k + 1) * nx * nt];
         for i in 0..nx {
             for (j, pj) in pe.iter().enumerate() {
