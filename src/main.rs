@@ -407,7 +407,7 @@ fn run(cli: Cli) -> Result<()> {
                 gyro_noise: gyro_noise
                     .map(|g| {
                         parse_per_class(&g, 1.0, 0.05)
-                            .map(|p| NoiseClass::ALL.map(|c| p.of(c)))
+                            .map(|p| NoiseClass::JUMP.map(|c| p.of(c)))
                             .map_err(|e| anyhow::anyhow!("--gyro-noise: {e}"))
                     })
                     .transpose()?,

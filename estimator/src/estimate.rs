@@ -63,6 +63,7 @@ use crate::smoother::{Measurements, SmootherError};
 
 pub use consistency::{BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile};
 pub use measure::{build_measurements, prepare};
+pub(crate) use noise::white_noise_std;
 pub use noise::{
     MIN_CLASS_SAMPLES, NoiseClass, NoiseLayout, NoiseMode, NoiseParameter, NoiseSettings,
     NoiseTarget, PerClass, classify,
@@ -777,7 +778,7 @@ fn consistency_at<M: Model + ?Sized>(
     let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
     let sensors =
         obj.normalised_innovations(theta, all & !pseudo, &index, NoiseClass::ALL.len())?;
-    let mut samples = [0usize; 4];
+    let mut samples = [0usize; NoiseClass::ALL.len()];
     for (k, c) in class_of.iter().enumerate() {
         if setup.measurements.mask(k) & !pseudo != 0 {
             samples[c.index()] += 1;

@@ -5,5 +5,6 @@ pub mod detect;
 pub mod estimate;
 pub mod lm;
 pub mod phases;
+pub mod rest;
 pub mod sim;
 pub mod smoother;

@@ -45,10 +45,20 @@ pub enum NoiseClass {
     Track,
     Flight,
     Ground,
+    /// Of a recording without a jump: everything but the rest.
+    Motion,
 }
 
 impl NoiseClass {
-    pub const ALL: [NoiseClass; 4] = [Self::Still, Self::Track, Self::Flight, Self::Ground];
+    pub const ALL: [NoiseClass; 5] = [
+        Self::Still,
+        Self::Track,
+        Self::Flight,
+        Self::Ground,
+        Self::Motion,
+    ];
+    /// The classes of a ski jump.
+    pub const JUMP: [NoiseClass; 4] = [Self::Still, Self::Track, Self::Flight, Self::Ground];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -56,6 +66,7 @@ impl NoiseClass {
             Self::Track => "track",
             Self::Flight => "flight",
             Self::Ground => "ground",
+            Self::Motion => "motion",
         }
     }
 
@@ -75,6 +86,7 @@ impl NoiseClass {
             Self::Track => [Self::Ground, Self::Flight, Self::Still],
             Self::Flight => [Self::Ground, Self::Track, Self::Still],
             Self::Ground => [Self::Track, Self::Flight, Self::Still],
+            Self::Motion => [Self::Still, Self::Ground, Self::Track],
         }
     }
 }
@@ -87,7 +99,8 @@ impl fmt::Display for NoiseClass {
 
 /// The noise class at time `t` of a jump with these phases: `still` inside a static window,
 /// else `track` from the in-run start to the take-off, `flight` from the take-off to the
-/// landing (if known), else `ground`.
+/// landing (if known), else `ground`; without a jump (no finite take-off) everything but the
+/// rest is `motion`.
 pub fn noise_class(
     t: f64,
     static_windows: &[(f64, f64)],
@@ -97,6 +110,8 @@ pub fn noise_class(
 ) -> NoiseClass {
     if static_windows.iter().any(|&(a, b)| t >= a && t <= b) {
         NoiseClass::Still
+    } else if !takeoff.is_finite() {
+        NoiseClass::Motion
     } else if t >= inrun_start && t < takeoff {
         NoiseClass::Track
     } else if landing.is_some_and(|l| t >= takeoff && t < l) {

@@ -217,7 +217,7 @@ pub struct Noise {
     /// rad/s.
     pub gyro: f64,
     /// Gyro noise by noise class instead of `gyro`, rad/s, in the order of
-    /// [`crate::phases::NoiseClass::ALL`] (still, track, flight, ground): a ski vibrates on the track and after
+    /// [`crate::phases::NoiseClass::JUMP`] (still, track, flight, ground): a ski vibrates on the track and after
     /// the landing and is quiet at rest and in the flight. The classes are those of
     /// [`PhaseTimes::noise_class`].
     pub gyro_by_class: Option<[f64; 4]>,
@@ -232,7 +232,13 @@ pub struct Noise {
 impl Noise {
     /// The gyro's σ in a noise class.
     pub fn gyro_in(&self, class: crate::phases::NoiseClass) -> f64 {
-        self.gyro_by_class.map_or(self.gyro, |g| g[class.index()])
+        use crate::phases::NoiseClass;
+        let jump_class = match class {
+            NoiseClass::Motion => NoiseClass::Ground,
+            c => c,
+        };
+        self.gyro_by_class
+            .map_or(self.gyro, |g| g[jump_class.index()])
     }
 }
 

@@ -206,15 +206,19 @@ fn model(name: &str) -> &'static dyn Model {
 #[test]
 fn every_model_has_a_definition() {
     let names: Vec<&str> = MODELS.iter().map(|m| m.name()).collect();
-    assert_eq!(
-        names,
-        [
-            "quaternion_attitude",
-            "ski_euler",
-            "ski_euler_acc",
-            "ski_euler_gyro_scale"
-        ]
-    );
+    let defs = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("defs");
+    let mut files: Vec<String> = std::fs::read_dir(defs)
+        .expect("defs/ is readable")
+        .filter_map(|e| {
+            let name = e.expect("defs/ entry").file_name().into_string().ok()?;
+            name.strip_suffix(".model").map(str::to_owned)
+        })
+        .collect();
+    files.sort();
+    assert_eq!(names, files);
+    for expected in ["ski_euler", "ski_euler_acc", "imu_9d"] {
+        assert!(names.contains(&expected), "{expected} is compiled in");
+    }
     assert!(telemark_models::by_name("ski_euler").is_some());
     assert!(telemark_models::by_name("nope").is_none());
 }
@@ -240,5 +244,10 @@ proptest! {
     #[test]
     fn ski_euler_gyro_scale_derivatives_match_finite_differences(a in at(model("ski_euler_gyro_scale"))) {
         check_model(model("ski_euler_gyro_scale"), &a)?;
+    }
+
+    #[test]
+    fn imu_9d_derivatives_match_finite_differences(a in at(model("imu_9d"))) {
+        check_model(model("imu_9d"), &a)?;
     }
 }

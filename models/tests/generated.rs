@@ -35,6 +35,11 @@ fn ski_euler_gyro_scale_code_is_pinned() {
 }
 
 #[test]
+fn imu_9d_code_is_pinned() {
+    insta::assert_snapshot!(generated("imu_9d"));
+}
+
+#[test]
 fn generation_is_deterministic() {
     assert_eq!(generated("ski_euler"), generated("ski_euler"));
 }

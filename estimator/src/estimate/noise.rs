@@ -393,7 +393,7 @@ fn window_residuals(
 /// Robust white-noise σ of a channel from the residuals of polynomial fits over short windows
 /// of the samples `take` selects (see the module docs), or `None` with fewer than 5 windows.
 /// Values are read as `value(k)`.
-pub(super) fn white_noise_std(
+pub(crate) fn white_noise_std(
     time: &[f64],
     value: impl Fn(usize) -> f64,
     take: impl Fn(usize) -> bool,
@@ -486,12 +486,14 @@ pub(super) struct NoiseData<'a> {
 /// fewer than [`MIN_CLASS_SAMPLES`] samples join the preferred present neighbour (a merged
 /// class can take further ones). Returns for every class its representative (`None` if absent)
 /// and the notes.
-fn merge_short_classes(class_of: &[NoiseClass]) -> ([Option<NoiseClass>; 4], Vec<String>) {
-    let mut count = [0usize; 4];
+fn merge_short_classes(
+    class_of: &[NoiseClass],
+) -> ([Option<NoiseClass>; NoiseClass::ALL.len()], Vec<String>) {
+    let mut count = [0usize; NoiseClass::ALL.len()];
     for c in class_of {
         count[c.index()] += 1;
     }
-    let mut owner: [Option<NoiseClass>; 4] =
+    let mut owner: [Option<NoiseClass>; NoiseClass::ALL.len()] =
         NoiseClass::ALL.map(|c| (count[c.index()] > 0).then_some(c));
     let mut notes = Vec::new();
     let big = |c: NoiseClass| count[c.index()] >= MIN_CLASS_SAMPLES;
@@ -533,7 +535,11 @@ pub(super) fn layout<M: Model + ?Sized>(
     let outputs = model.outputs();
     let is_pseudo = |i: usize| PSEUDO.contains(&outputs[i].name);
     let mode = settings.mode;
-    let classes = if mode == NoiseMode::Paper { 1 } else { 4 };
+    let classes = if mode == NoiseMode::Paper {
+        1
+    } else {
+        NoiseClass::ALL.len()
+    };
     let class_index = |c: NoiseClass| if classes == 1 { 0 } else { c.index() };
     let mut base = Noise {
         p0_diag: vec![settings.p0; nx],
@@ -790,7 +796,7 @@ mod tests {
         let (owner, notes) = merge_short_classes(&class_of);
         assert_eq!(
             owner,
-            [Some(Still), Some(Track), Some(Ground), Some(Ground)]
+            [Some(Still), Some(Track), Some(Ground), Some(Ground), None]
         );
         assert_eq!(notes.len(), 1);
         assert!(
