@@ -256,6 +256,7 @@ pub fn generate_model(source: &str) -> Result<GeneratedModel, DefinitionError> {
             let observed = match v.observed {
                 Observed::Always => quote!(crate::Observed::Always),
                 Observed::AtRest => quote!(crate::Observed::AtRest),
+                Observed::Disturbed => quote!(crate::Observed::Disturbed),
             };
             quote!(crate::Variable { name: #n, unit: #u, doc: #doc, observed: #observed })
         });

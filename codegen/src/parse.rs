@@ -44,7 +44,9 @@ pub struct Variable {
 
 /// Where an output is measured: `#[observed(at_rest)]` before an `output` limits it to the
 /// recording's rest windows (its static windows), for a sensor whose model holds only at rest,
-/// such as an accelerometer read as gravity.
+/// such as an accelerometer read as gravity; `#[observed(disturbed)]` measures it everywhere,
+/// with a noise of its own in each noise class, for a sensor whose model holds exactly at rest
+/// and approximately in motion (the accelerometer of a slowly moving body).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Observed {
     /// Wherever the recording has a value.
@@ -52,6 +54,8 @@ pub enum Observed {
     Always,
     /// Only in the rest windows.
     AtRest,
+    /// Everywhere, with its noise estimated per noise class.
+    Disturbed,
 }
 
 impl Observed {
@@ -60,6 +64,7 @@ impl Observed {
         match self {
             Observed::Always => "always",
             Observed::AtRest => "at_rest",
+            Observed::Disturbed => "disturbed",
         }
     }
 }
@@ -228,15 +233,18 @@ fn doc_and_observed(
     for a in attrs {
         if a.path().is_ident("observed") {
             let which: Ident = a.parse_args().map_err(|_| {
-                syn::Error::new(a.span(), "`observed` takes one of `at_rest`, `always`")
+                syn::Error::new(
+                    a.span(),
+                    "`observed` takes one of `at_rest`, `disturbed`, `always`",
+                )
             })?;
-            let o = [Observed::Always, Observed::AtRest]
+            let o = [Observed::Always, Observed::AtRest, Observed::Disturbed]
                 .into_iter()
                 .find(|o| which == o.name())
                 .ok_or_else(|| {
                     syn::Error::new(
                         which.span(),
-                        format!("`observed({which})`: expected `at_rest` or `always`"),
+                        format!("`observed({which})`: expected `at_rest`, `disturbed` or `always`"),
                     )
                 })?;
             if observed.is_some() {
@@ -718,7 +726,7 @@ model heading {
         ));
         assert_eq!(
             e.message,
-            "`observed(moving)`: expected `at_rest` or `always`"
+            "`observed(moving)`: expected `at_rest`, `disturbed` or `always`"
         );
         assert_eq!((e.line, e.column + 1), (12, 16));
         let e = error_of(&GOOD.replace("    input rate", "    #[observed(at_rest)] input rate"));

@@ -66,6 +66,7 @@ fn truth(jump: &SimulatedJump, setup: &Setup) -> Vec<f64> {
                     NoiseTarget::Inputs { classes, .. } => noise.gyro_in(classes[0]),
                     NoiseTarget::Output { .. } if name.starts_with("acc") => noise.accel,
                     NoiseTarget::Output { .. } => noise.mag,
+                    NoiseTarget::OutputInClasses { .. } => noise.accel,
                     NoiseTarget::Pseudo { .. } => setup.bounds.lower[i].exp(),
                 };
                 return sigma.ln();

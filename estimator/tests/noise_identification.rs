@@ -103,7 +103,7 @@ impl Case {
         for (a, p) in layout.parameters.iter().enumerate() {
             let sigma = match &p.target {
                 NoiseTarget::Inputs { classes, .. } => self.sensor.gyro[classes[0].index()],
-                NoiseTarget::Output { .. } => self.sensor.mag,
+                NoiseTarget::Output { .. } | NoiseTarget::OutputInClasses { .. } => self.sensor.mag,
                 NoiseTarget::Pseudo { .. } => self.setup.bounds.lower[layout.first + a].exp(),
             };
             t.push(sigma.ln());

@@ -28,6 +28,9 @@ pub enum Observed {
     /// Only in the recording's rest windows (its static windows), for a sensor whose model
     /// holds only at rest, such as an accelerometer read as gravity.
     AtRest,
+    /// Everywhere, with a noise σ per noise class: exact at rest, disturbed in motion (an
+    /// accelerometer read as gravity on a body whose own acceleration is small).
+    Disturbed,
 }
 
 /// An estimated parameter with its default bounds and initial guess.

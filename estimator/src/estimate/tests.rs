@@ -84,6 +84,7 @@ impl Case {
                     .gyro_by_class
                     .map_or(noise.gyro, |g| g[classes[0].index()]),
                 NoiseTarget::Output { .. } => noise.mag,
+                NoiseTarget::OutputInClasses { .. } => noise.accel,
                 NoiseTarget::Pseudo { .. } => setup.bounds.lower[layout.first + a].exp(),
             };
             t.push(sigma.ln());
