@@ -183,6 +183,25 @@ impl Phases {
         }
     }
 
+    /// The phases of a recording without a jump (no hill, no pseudo attitude): only its rest
+    /// windows; the jump's times are never reached (+∞), so every other sample is of the
+    /// `motion` noise class.
+    pub fn without_jump(static_windows: Vec<(f64, f64)>) -> Self {
+        Self {
+            inrun_start: f64::INFINITY,
+            transition_start: f64::INFINITY,
+            table_start: f64::INFINITY,
+            takeoff: f64::INFINITY,
+            landing: None,
+            static_windows,
+        }
+    }
+
+    /// Whether these are the phases of a jump (not [`Phases::without_jump`]).
+    pub fn has_jump(&self) -> bool {
+        self.takeoff.is_finite()
+    }
+
     /// The phases of a simulated jump: [`Phases::from_times`] with
     /// [`TrackRest::FirstWindowFromRecordingStart`] from the first sample, so `inrun_start` is the
     /// recording's start whenever the simulator's first static window exists, otherwise the
@@ -454,6 +473,9 @@ pub struct MlEstimate {
     pub state_std: Vec<f64>,
     /// Achievable σ: `sqrt(diag(P^s_k + J_k Cov(θ) J_kᵀ))`, `J_k = ∂x^s_k/∂θ`, `N × nx`.
     pub achievable_std: Vec<f64>,
+    /// The achievable covariance itself, `N × nx × nx` (row-major per sample): the σ of a
+    /// quantity derived from several states, such as a quaternion's rotation angle.
+    pub achievable_cov: Vec<f64>,
     /// The model's outputs at the smoothed states, `N × ny`.
     pub outputs: Vec<f64>,
     /// Their achievable σ, `sqrt(diag(G_k (P^s_k + J_k Cov(θ) J_kᵀ) G_kᵀ))`, `G_k = ∂g/∂x`:
@@ -542,7 +564,8 @@ pub const MAX_NOISE_INFLATION: f64 = 3.0;
 
 /// Whether a fit explains the data (`None`) or why not: with fixed noise the mean normalised
 /// innovation squared is at most [`MAX_INNOVATION_CONSISTENCY`]; with estimated noise every
-/// measured output's σ is at most [`MAX_NOISE_INFLATION`] times its white noise.
+/// measured output's σ is at most [`MAX_NOISE_INFLATION`] times its white noise (a disturbed
+/// output's at rest: in motion its σ is the model's error, not the sensor's noise).
 pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency) -> Option<String> {
     let overall = consistency.overall();
     if overall > MAX_INNOVATION_CONSISTENCY {
@@ -554,7 +577,12 @@ pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency)
         .parameters
         .iter()
         .enumerate()
-        .filter(|(_, p)| matches!(p.target, NoiseTarget::Output { .. }))
+        .filter(|(_, p)| match &p.target {
+            NoiseTarget::Output { .. } => true,
+            // A disturbed output's model holds exactly at rest only.
+            NoiseTarget::OutputInClasses { classes, .. } => classes == &[NoiseClass::Still],
+            _ => false,
+        })
         .map(|(a, p)| (p, theta[layout.first + a].exp() / p.guess))
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
     (worst.1 > MAX_NOISE_INFLATION).then(|| {
@@ -631,12 +659,17 @@ pub fn run<M: Model + ?Sized>(
         let fixed = setup.with_noise_fixed();
         let (fit, mut obj) = minimize(model, &fixed, &fixed.theta0, &settings)?;
         start[..fit.theta.len()].copy_from_slice(&fit.theta);
-        // The pseudo attitude's σ has no guess from the readings; the innovations of the first
-        // stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
+        // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;
+        // the innovations of the first stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
         for (a, p) in setup.noise.parameters.iter().enumerate() {
-            if let NoiseTarget::Pseudo { outputs } = &p.target
-                && let Some(var) = obj.measurement_variance_by_moments(&fit.theta, outputs)?
-            {
+            let (outputs, classes) = match &p.target {
+                NoiseTarget::Pseudo { outputs } => (outputs.clone(), None),
+                NoiseTarget::OutputInClasses { output, classes } => {
+                    (vec![*output], Some(classes.as_slice()))
+                }
+                _ => continue,
+            };
+            if let Some(var) = obj.measurement_variance_by_moments(&fit.theta, &outputs, classes)? {
                 let i = setup.noise.first + a;
                 let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
                 start[i] = if var > 0.0 {
@@ -746,6 +779,7 @@ pub fn run<M: Model + ?Sized>(
         states: trajectory.states,
         state_std: trajectory.state_std,
         achievable_std: trajectory.achievable_std,
+        achievable_cov: trajectory.achievable_cov,
         outputs: trajectory.outputs,
         output_std: trajectory.output_std,
         nx: setup.nx,

@@ -46,6 +46,82 @@ pub(super) fn states_with_outputs<M: Model + ?Sized>(
     x.iter().all(|v| v.is_finite()).then_some(x)
 }
 
+/// Degrees of the coarse search of [`states_at_rest`]: every z-y-x attitude on this grid.
+const COARSE_STEP_DEG: f64 = 30.0;
+/// Finest step of its refinement, rad.
+const FINE_STEP: f64 = 1e-5;
+
+/// The state whose outputs best match `mean` (the measured outputs' means over a rest window,
+/// `None` where an output is not measured there), each residual in units of `scale`, or `None`
+/// if the model has no angle outputs or nothing is measured. Without a pseudo attitude (a
+/// recording without a hill) this is the attitude the accelerometer's gravity and the
+/// magnetometer's field give, whatever the sensors: every z-y-x attitude on a
+/// [`COARSE_STEP_DEG`] grid is tried (turned into the model's states as in
+/// [`states_with_outputs`]), and the best is refined by coordinate search with halving steps.
+pub(super) fn states_at_rest<M: Model + ?Sized>(
+    model: &M,
+    mean: &[Option<f64>],
+    scale: &[f64],
+    p: &[f64],
+    c: &[f64],
+) -> Option<Vec<f64>> {
+    let angle = |name: &str| model.outputs().iter().position(|o| o.name == name);
+    let angles = [angle("roll")?, angle("pitch")?, angle("yaw")?];
+    if mean.iter().all(Option::is_none) {
+        return None;
+    }
+    let u = vec![0.0; model.nu()];
+    let mut g = vec![0.0; model.ny()];
+    let mut misfit = |e: &[f64; 3]| -> Option<(f64, Vec<f64>)> {
+        let targets: Vec<(usize, f64)> = angles.iter().copied().zip(e.iter().copied()).collect();
+        let x = states_with_outputs(model, &targets, p, c)?;
+        model.g(&Point { x: &x, u: &u, p, c }, &mut g);
+        let cost = mean
+            .iter()
+            .zip(scale)
+            .zip(&g)
+            .filter_map(|((m, s), gi)| m.map(|m| ((gi - m) / s).powi(2)))
+            .sum::<f64>();
+        cost.is_finite().then_some((cost, x))
+    };
+    let step = COARSE_STEP_DEG.to_radians();
+    let n = (std::f64::consts::PI / step).round() as i32;
+    let mut best: Option<(f64, [f64; 3], Vec<f64>)> = None;
+    for i in -n..n {
+        for j in -n / 2..=n / 2 {
+            for k in -n..n {
+                let e = [i as f64 * step, j as f64 * step, k as f64 * step];
+                if let Some((cost, x)) = misfit(&e)
+                    && best.as_ref().is_none_or(|b| cost < b.0)
+                {
+                    best = Some((cost, e, x));
+                }
+            }
+        }
+    }
+    let (mut cost, mut e, mut x) = best?;
+    let mut h = step / 2.0;
+    while h > FINE_STEP {
+        let mut improved = false;
+        for axis in 0..3 {
+            for sign in [1.0, -1.0] {
+                let mut trial = e;
+                trial[axis] += sign * h;
+                if let Some((c_trial, x_trial)) = misfit(&trial)
+                    && c_trial < cost
+                {
+                    (cost, e, x) = (c_trial, trial, x_trial);
+                    improved = true;
+                }
+            }
+        }
+        if !improved {
+            h /= 2.0;
+        }
+    }
+    Some(x)
+}
+
 /// The inputs that are the body rates about x, y and z.
 fn body_rate_inputs<M: Model + ?Sized>(model: &M) -> Option<[usize; 3]> {
     let find = |suffix: &str| {

@@ -3,7 +3,7 @@
 use telemark_models::{Model, Observed, Point};
 
 use super::calibration::{ellipsoid_guess, find_vector_sensor};
-use super::initial_states::states_with_outputs;
+use super::initial_states::{states_at_rest, states_with_outputs};
 use super::noise::{self, NoiseData, NoiseMode, PSEUDO, classify};
 use super::{
     CostMode, EstimateError, HillGeometry, Phases, Recording, Settings, Setup, state_bounds,
@@ -56,7 +56,7 @@ pub fn build_measurements<M: Model + ?Sized>(
             check_length(out.name, n, values.len())?;
             for (k, v) in values.iter().enumerate() {
                 let observed = match out.observed {
-                    Observed::Always => true,
+                    Observed::Always | Observed::Disturbed => true,
                     Observed::AtRest => at_rest(recording.time[k]),
                 };
                 if v.is_finite() && observed {
@@ -216,6 +216,64 @@ fn check_phases(phases: &Phases) -> Result<(), EstimateError> {
     Ok(())
 }
 
+/// Without a pseudo attitude at the first sample, the initial states from the measured outputs'
+/// means over the rest window the recording starts in (each residual in units of its spread
+/// there), or why not.
+fn initial_states_at_rest<M: Model + ?Sized>(
+    model: &M,
+    recording: &Recording,
+    phases: &Phases,
+    measurements: &Measurements,
+    constants: &[f64],
+    theta: &mut Theta,
+) -> Result<(), String> {
+    let nx = model.nx();
+    let t0 = recording.time[0];
+    let Some(&(a, b)) = phases
+        .static_windows
+        .iter()
+        .find(|&&(a, b)| a <= t0 + 1e-9 && b > t0)
+    else {
+        return Err(
+            "the recording starts neither in the in-run nor at rest: the initial states start at \
+             the definition's values"
+                .into(),
+        );
+    };
+    let ny = model.ny();
+    let (mut sum, mut sum2, mut count) = (vec![0.0; ny], vec![0.0; ny], vec![0usize; ny]);
+    for (k, &t) in recording.time.iter().enumerate() {
+        if t < a || t > b {
+            continue;
+        }
+        for i in 0..ny {
+            if let Some(v) = measurements.get(k, i) {
+                sum[i] += v;
+                sum2[i] += v * v;
+                count[i] += 1;
+            }
+        }
+    }
+    let mean: Vec<Option<f64>> = (0..ny)
+        .map(|i| (count[i] >= 2).then(|| sum[i] / count[i] as f64))
+        .collect();
+    let scale: Vec<f64> = (0..ny)
+        .map(|i| {
+            let m = mean[i].unwrap_or(0.0);
+            let var = (sum2[i] / count[i].max(1) as f64 - m * m).max(0.0);
+            var.sqrt().max(1e-6 * m.abs()).max(1e-12)
+        })
+        .collect();
+    let (x0, p) = theta.guess.split_at_mut(nx);
+    let x = states_at_rest(model, &mean, &scale, p, constants).ok_or_else(|| {
+        "no state matches the readings at rest: the initial states start at the definition's \
+         values"
+            .to_owned()
+    })?;
+    x0.copy_from_slice(&x);
+    Ok(())
+}
+
 /// θ's names, units, bounds and initial guess, in the making.
 struct Theta {
     names: Vec<String>,
@@ -338,6 +396,18 @@ fn states_and_parameters<M: Model + ?Sized>(
             )),
         }
     }
+    // Without a jump, from the readings at rest (with the calibration guesses).
+    if !phases.has_jump() {
+        initial_states_at_rest(
+            model,
+            recording,
+            phases,
+            measurements,
+            constants,
+            &mut theta,
+        )
+        .unwrap_or_else(|why| warnings.push(why));
+    }
     theta
 }
 
@@ -440,7 +510,7 @@ pub fn prepare<M: Model + ?Sized>(
     );
     let noise_first = theta.names.len();
     let noise_settings = &settings.noise;
-    if phases.landing.is_none() && noise_settings.mode != NoiseMode::Paper {
+    if phases.has_jump() && phases.landing.is_none() && noise_settings.mode != NoiseMode::Paper {
         warnings.push(
             "no landing time: the flight and the ground after it share one noise class (ground)"
                 .into(),

@@ -41,7 +41,7 @@
 //! inflate it. The pseudo attitude's σ starts at its floor (see [`NoiseSettings::pseudo_std`])
 //! and from the innovations of the first stage of the fit (see [`super::run`]).
 
-use telemark_models::{Model, Variable};
+use telemark_models::{Model, Observed, Variable};
 
 use super::{EstimateError, Phases};
 pub use crate::phases::NoiseClass;
@@ -194,6 +194,11 @@ pub enum NoiseTarget {
     },
     /// One measured output in every class.
     Output { output: usize },
+    /// One measured output (`#[observed(disturbed)]`) in some classes.
+    OutputInClasses {
+        output: usize,
+        classes: Vec<NoiseClass>,
+    },
     /// The pseudo attitude outputs in every class.
     Pseudo { outputs: Vec<usize> },
 }
@@ -240,11 +245,13 @@ impl NoiseParameter {
     /// The classes this parameter covers, joined by `+` (empty for outputs).
     pub fn class_label(&self) -> String {
         match &self.target {
-            NoiseTarget::Inputs { classes, .. } => classes
-                .iter()
-                .map(|c| c.name())
-                .collect::<Vec<_>>()
-                .join("+"),
+            NoiseTarget::Inputs { classes, .. } | NoiseTarget::OutputInClasses { classes, .. } => {
+                classes
+                    .iter()
+                    .map(|c| c.name())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            }
             _ => String::new(),
         }
     }
@@ -664,6 +671,10 @@ pub(super) fn layout<M: Model + ?Sized>(
         if is_pseudo(i) || !observed_anywhere(i) {
             continue;
         }
+        if out.observed == Observed::Disturbed {
+            disturbed_output_noise(&mut result, (i, out), data.time, z, &owner, settings);
+            continue;
+        }
         let guess = white_noise_std(
             data.time,
             |k| z.get(k, i).unwrap_or(f64::NAN),
@@ -713,6 +724,61 @@ pub(super) fn layout<M: Model + ?Sized>(
     }
     result.directions.count = result.parameters.len();
     Ok(result)
+}
+
+/// The noise parameters of a `#[observed(disturbed)]` output: one per noise class (merged classes
+/// share it). At rest the guess is the readings' white noise; elsewhere the model's error is not
+/// white, so the guess is the readings' own spread there (the output barely counts in the fit
+/// with the noise fixed), which [`super::run`] then replaces by the innovations' moments.
+fn disturbed_output_noise(
+    result: &mut NoiseLayout,
+    (i, out): (usize, &Variable),
+    time: &[f64],
+    z: &Measurements,
+    owner: &[Option<NoiseClass>; NoiseClass::ALL.len()],
+    settings: &NoiseSettings,
+) {
+    let ny = z.ny();
+    for rep in NoiseClass::ALL {
+        let covered: Vec<NoiseClass> = NoiseClass::ALL
+            .into_iter()
+            .filter(|c| owner[c.index()] == Some(rep))
+            .collect();
+        let take = |k: usize| z.mask(k) >> i & 1 == 1 && covered.contains(&result.class_of[k]);
+        let values: Vec<f64> = (0..time.len())
+            .filter(|&k| take(k))
+            .filter_map(|k| z.get(k, i))
+            .collect();
+        if values.len() < 2 {
+            continue;
+        }
+        let guess = if rep == NoiseClass::Still {
+            white_noise_std(time, |k| z.get(k, i).unwrap_or(f64::NAN), take)
+        } else {
+            let mean = values.iter().sum::<f64>() / values.len() as f64;
+            let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
+            (var > 0.0).then(|| var.sqrt())
+        }
+        .unwrap_or(settings.output_std.all);
+        let a = result.parameters.len();
+        for c in &covered {
+            result.directions.output[c.index() * ny + i] = Some(a);
+            result.base.output_std[c.index() * ny + i] = guess;
+        }
+        let label: Vec<&str> = covered.iter().map(|c| c.name()).collect();
+        result.parameters.push(NoiseParameter {
+            name: format!("{}_noise@{}", out.name, label.join("+")),
+            unit: out.unit,
+            target: NoiseTarget::OutputInClasses {
+                output: i,
+                classes: covered,
+            },
+            white: None,
+            guess,
+            lower: guess * GUESS_RANGE.0,
+            upper: guess * GUESS_RANGE.1,
+        });
+    }
 }
 
 fn median(v: &[f64]) -> Option<f64> {

@@ -20,7 +20,7 @@ use telemark_models::{Model, Point};
 use super::sensitivity::{
     Analytic, Context, Engine, FiniteDifference, ResidualKind, Snapshot, Visit, observed,
 };
-use super::{CostMode, EstimateError, Sensitivities, Setup};
+use super::{CostMode, EstimateError, NoiseClass, Sensitivities, Setup};
 use crate::lm::{Evaluation, Objective};
 use crate::smoother::linalg::cholesky;
 use crate::smoother::{Estimate, Smoother, SmootherError};
@@ -443,17 +443,22 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
     /// The variance of the measurement noise of `outputs` by moments of the innovations at θ:
     /// `mean(ν_r² − (S_rr − R_rr))` over their observed rows (not positive where the
     /// innovations are smaller than the state uncertainty alone predicts), `None` if they are
-    /// never observed.
+    /// never observed; only in the noise `classes` given, if any.
     pub fn measurement_variance_by_moments(
         &mut self,
         theta: &[f64],
         outputs: &[usize],
+        classes: Option<&[NoiseClass]>,
     ) -> Result<Option<f64>, EstimateError> {
         let noise = self.ctx.noise_at(theta);
         let ny = self.ctx.ny();
+        let class_of = self.ctx.setup.noise.class_of.clone();
         let est = self.run_at(theta)?;
         let (mut sum, mut count) = (0.0, 0usize);
-        for k in 0..est.len() {
+        for (k, class_k) in class_of.iter().enumerate().take(est.len()) {
+            if classes.is_some_and(|c| !c.contains(class_k)) {
+                continue;
+            }
             let mask = est.observed(k);
             let m = mask.count_ones() as usize;
             let class = noise.class_of(k);
@@ -490,6 +495,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             states: vec![0.0; n * nx],
             state_std: vec![0.0; n * nx],
             achievable_std: vec![0.0; n * nx],
+            achievable_cov: vec![0.0; n * nx * nx],
             outputs: vec![0.0; n * ny],
             output_std: vec![0.0; n * ny],
         };
@@ -509,6 +515,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
                         f64::NAN
                     };
             }
+            t.achievable_cov[k * nx * nx..(k + 1) * nx * nx].copy_from_slice(&sigma);
             for s in 0..nx {
                 t.state_std[k * nx + s] = ps[s * nx + s].max(0.0).sqrt();
                 t.achievable_std[k * nx + s] = sigma[s * nx + s].max(0.0).sqrt();
@@ -711,6 +718,8 @@ pub(crate) struct Trajectory {
     pub state_std: Vec<f64>,
     /// From `P^s_k + J_k C J_kᵀ`.
     pub achievable_std: Vec<f64>,
+    /// `P^s_k + J_k C J_kᵀ` itself, `N × nx × nx`.
+    pub achievable_cov: Vec<f64>,
     /// `g(x^s_k)`, `N × ny`.
     pub outputs: Vec<f64>,
     /// Achievable σ of every output, `sqrt(diag(G_k (P^s_k + J_k C J_kᵀ) G_kᵀ))`.
