@@ -44,8 +44,18 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
 }
 
 /// Reads a whole file, telling a missing file apart from other read failures.
+/// A file whose name ends in `.gz` is decompressed (gzip), so recordings can stay compressed.
 pub(crate) fn read_bytes(path: &std::path::Path) -> Result<Vec<u8>, FormatError> {
-    std::fs::read(path).map_err(|source| FormatError::read(path, source))
+    let bytes = std::fs::read(path).map_err(|source| FormatError::read(path, source))?;
+    if path.extension().is_some_and(|e| e == "gz") {
+        use std::io::Read;
+        let mut text = Vec::new();
+        flate2::read::GzDecoder::new(bytes.as_slice())
+            .read_to_end(&mut text)
+            .map_err(|source| FormatError::read(path, source))?;
+        return Ok(text);
+    }
+    Ok(bytes)
 }
 
 /// The bytes of a text file as UTF-8, or where the first byte that is not.

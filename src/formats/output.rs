@@ -28,8 +28,10 @@ pub const PARAMETERS: [(&str, &str); 12] = [
     ("mag_scale_z", "1"),
 ];
 
-/// The header of `attitude.csv`.
-pub const ATTITUDE_COLUMNS: [&str; 7] = [
+/// The header of `attitude.csv`. The quaternion `q_w, q_x, q_y, q_z` (scalar first) is the
+/// same attitude as the angles: the sensor relative to the reference frame (the hill frame of
+/// a jump, local-level north-east-down otherwise), `v_ref = q v_sensor q*`.
+pub const ATTITUDE_COLUMNS: [&str; 11] = [
     "time_s",
     "roll_deg",
     "pitch_deg",
@@ -37,7 +39,26 @@ pub const ATTITUDE_COLUMNS: [&str; 7] = [
     "roll_std_deg",
     "pitch_std_deg",
     "yaw_std_deg",
+    "q_w",
+    "q_x",
+    "q_y",
+    "q_z",
 ];
+
+/// The unit quaternion of z-y-x Euler angles (roll, pitch, yaw, rad) from the reference frame
+/// to the sensor: `q = q_z(yaw) ⊗ q_y(pitch) ⊗ q_x(roll)`, scalar first, with `q_w ≥ 0`.
+pub fn quaternion_of_euler([roll, pitch, yaw]: [f64; 3]) -> [f64; 4] {
+    let (sr, cr) = (roll / 2.0).sin_cos();
+    let (sp, cp) = (pitch / 2.0).sin_cos();
+    let (sy, cy) = (yaw / 2.0).sin_cos();
+    let q = [
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    ];
+    if q[0] < 0.0 { q.map(|v| -v) } else { q }
+}
 
 /// Writes `path` atomically: `write` fills a temporary file in the same folder, which then
 /// replaces `path`. If `write` fails, `path` is left as it was and the temporary file is
@@ -93,7 +114,12 @@ pub fn write_attitude(path: &Path, rows: &[AttitudeRow]) -> Result<(), FormatErr
         for r in rows {
             let [a, b, c] = r.angles_deg;
             let [d, e, f] = r.std_deg;
-            writeln!(w, "{},{a},{b},{c},{d},{e},{f}", r.time_s)?;
+            let [qw, qx, qy, qz] = quaternion_of_euler(r.angles_deg.map(f64::to_radians));
+            writeln!(
+                w,
+                "{},{a},{b},{c},{d},{e},{f},{qw:.9},{qx:.9},{qy:.9},{qz:.9}",
+                r.time_s
+            )?;
         }
         Ok(())
     })
@@ -396,10 +422,69 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(
             lines[0],
-            "time_s,roll_deg,pitch_deg,yaw_deg,roll_std_deg,pitch_std_deg,yaw_std_deg"
+            "time_s,roll_deg,pitch_deg,yaw_deg,roll_std_deg,pitch_std_deg,yaw_std_deg,q_w,q_x,q_y,q_z"
         );
-        assert_eq!(lines[1], "0,1,-35,0.5,0.1,0.2,0.3");
+        assert!(
+            lines[1].starts_with("0,1,-35,0.5,0.1,0.2,0.3,"),
+            "{}",
+            lines[1]
+        );
         assert_eq!(lines.len(), 3);
+    }
+
+    #[test]
+    fn the_quaternion_rotates_as_the_euler_angles() {
+        // Independent reference: the direction cosine matrix M_BR of z-y-x angles (R_x R_y R_z)
+        // against the rotation matrix of q, whose transpose it must be.
+        let (r, p, y) = (0.3f64, -0.7f64, 2.1f64);
+        let rx = [
+            [1.0, 0.0, 0.0],
+            [0.0, r.cos(), r.sin()],
+            [0.0, -r.sin(), r.cos()],
+        ];
+        let ry = [
+            [p.cos(), 0.0, -p.sin()],
+            [0.0, 1.0, 0.0],
+            [p.sin(), 0.0, p.cos()],
+        ];
+        let rz = [
+            [y.cos(), y.sin(), 0.0],
+            [-y.sin(), y.cos(), 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let mul = |a: [[f64; 3]; 3], b: [[f64; 3]; 3]| {
+            let mut c = [[0.0; 3]; 3];
+            for i in 0..3 {
+                for j in 0..3 {
+                    c[i][j] = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+                }
+            }
+            c
+        };
+        let m_br = mul(rx, mul(ry, rz));
+        let [w, x, yq, z] = quaternion_of_euler([r, p, y]);
+        let r_rb = [
+            [
+                1.0 - 2.0 * (yq * yq + z * z),
+                2.0 * (x * yq - w * z),
+                2.0 * (x * z + w * yq),
+            ],
+            [
+                2.0 * (x * yq + w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (yq * z - w * x),
+            ],
+            [
+                2.0 * (x * z - w * yq),
+                2.0 * (yq * z + w * x),
+                1.0 - 2.0 * (x * x + yq * yq),
+            ],
+        ];
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((r_rb[i][j] - m_br[j][i]).abs() < 1e-12, "{i}{j}");
+            }
+        }
     }
 
     #[test]
