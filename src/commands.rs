@@ -31,12 +31,19 @@
 mod batch;
 mod demo;
 mod estimate;
+mod orientation;
+pub mod score;
 
 pub use batch::{BatchOptions, Shard, batch};
 pub use demo::{DemoOptions, demo};
 pub use estimate::{
-    DetectedJump, EstimateOptions, Estimated, JumpOutcome, Outcome, SINGULAR_PITCH_MARGIN_DEG,
-    detect_jumps, estimate_recording, parse_bound, parse_cost, parse_sensitivities,
+    DetectedJump, EstimateOptions, Estimated, JumpOutcome, MODEL, Outcome,
+    SINGULAR_PITCH_MARGIN_DEG, detect_jumps, estimate_recording, parse_bound, parse_cost,
+    parse_sensitivities,
+};
+
+pub use orientation::{
+    DEFAULT_MODEL, OrientationOptions, Oriented, estimate_orientation, model_by_name,
 };
 
 pub use crate::formats::output::PARAMETERS;

@@ -70,19 +70,24 @@ enum Command {
     /// Estimate the attitude and the sensor errors of one recording (one ski of one jump):
     /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg. Without --phases, a
     /// recording of several jumps is split and each jump written to OUT/jump-01/, OUT/jump-02/, …
+    /// Without --hill, the recording is of any 9-axis IMU: its orientation relative to
+    /// north-east-down (magnetic north) is estimated with the model imu_9d.
     Estimate {
         /// Recording CSV (time_s, gyro_*, acc_*, mag_* columns).
         recording: std::path::PathBuf,
-        /// A catalogue key (`telemark hills`) or a hill TOML.
+        /// A catalogue key (`telemark hills`) or a hill TOML; without it, no jump.
         #[arg(long)]
-        hill: String,
+        hill: Option<String>,
+        /// The model (`telemark models`): default ski_euler with --hill, imu_9d without.
+        #[arg(long)]
+        model: Option<String>,
         /// Phases TOML (in-run boundaries and static windows); without it the phases are
         /// detected from the recording (`telemark phases` shows what would be detected).
         #[arg(long)]
         phases: Option<std::path::PathBuf>,
-        /// Date of the jump (YYYY-MM-DD), for the World Magnetic Model.
+        /// Date of the jump (YYYY-MM-DD), for the World Magnetic Model (with --hill).
         #[arg(long)]
-        date: String,
+        date: Option<String>,
         /// Output folder.
         #[arg(long)]
         out: std::path::PathBuf,
@@ -135,6 +140,10 @@ enum Command {
         /// Levenberg-Marquardt iteration limit of every estimate (default 50).
         #[arg(long)]
         max_iterations: Option<usize>,
+        /// The model of every estimate (`telemark models`), instead of the manifest's
+        /// `[defaults] model` (default ski_euler).
+        #[arg(long)]
+        model: Option<String>,
         /// Continue an interrupted batch: skip the recordings whose outputs in OUT are complete
         /// and were made from the same inputs and settings (recorded in their params.json), and
         /// estimate the others; the summary lists all of them.
@@ -170,6 +179,18 @@ enum Command {
         /// Unit of the magnetometer columns: uT, nT, mG or gauss.
         #[arg(long, default_value = "uT")]
         mag_unit: String,
+    },
+    /// Score an orientation estimate (OUT of `estimate` without --hill) against the truth
+    /// columns of its recording (truth_qw..truth_qz, movement) with the BROAD benchmark's
+    /// metric; prints it and writes OUT/score.json.
+    Score {
+        /// The recording CSV (or .csv.gz) with the truth columns.
+        recording: std::path::PathBuf,
+        /// The estimate's output folder.
+        out: std::path::PathBuf,
+        /// Frame of the truth quaternions: enu (BROAD's) or ned.
+        #[arg(long, default_value = "enu", value_parser = ["enu", "ned"])]
+        truth_frame: String,
     },
     /// List the built-in hills with each value's source; with a key, print that hill as a
     /// hill TOML to complete from its certificate.
@@ -249,6 +270,7 @@ fn variables(vs: &[Variable]) -> String {
             let when = match v.observed {
                 telemark_models::Observed::Always => "",
                 telemark_models::Observed::AtRest => " at rest",
+                telemark_models::Observed::Disturbed => " disturbed in motion",
             };
             format!("{} [{}]{when}", v.name, v.unit)
         })
@@ -340,6 +362,34 @@ fn report_estimate(
             "warning: {of_jump}not converged: params.json has `converged: false` and the best iterate"
         );
     }
+}
+
+fn report_orientation(
+    recording: &std::path::Path,
+    o: &telemark::commands::Oriented,
+    out: &std::path::Path,
+) {
+    for w in &o.warnings {
+        eprintln!("warning: {w}");
+    }
+    let rest: Vec<String> = o
+        .rest
+        .iter()
+        .map(|(a, b)| format!("{a:.1}-{b:.1} s"))
+        .collect();
+    println!(
+        "{}: {} after {} iterations (rest {}); wrote attitude.csv, orientation_std.csv, \
+         params.json, report.svg to {}",
+        recording.display(),
+        o.status.as_str(),
+        o.params.iterations,
+        if rest.is_empty() {
+            "none".to_owned()
+        } else {
+            rest.join(", ")
+        },
+        out.display()
+    );
 }
 
 /// Errors are printed as one line with their causes, never as a backtrace.
@@ -486,9 +536,38 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Hills { key } => print!("{}", hills(key.as_deref())?),
+        Command::Score {
+            recording,
+            out,
+            truth_frame,
+        } => {
+            use telemark::commands::score::score;
+            let s = score(&recording, &out, truth_frame.parse()?)?;
+            let normalised = |m: &telemark::commands::score::Measure| {
+                m.rms_normalised
+                    .map_or_else(String::new, |r| format!(" (RMS error/σ {r:.2})"))
+            };
+            println!(
+                "{}: over {} movement samples, RMS error total {:.2}°{}, heading {:.2}°{}, \
+                 inclination {:.2}°{}",
+                recording.display(),
+                s.samples,
+                s.total.rmse_deg,
+                normalised(&s.total),
+                s.heading.rmse_deg,
+                normalised(&s.heading),
+                s.inclination.rmse_deg,
+                normalised(&s.inclination)
+            );
+            telemark::formats::output::write_atomic(&out.join("score.json"), |w| {
+                serde_json::to_writer_pretty(&mut *w, &s).map_err(std::io::Error::other)?;
+                writeln!(w)
+            })?;
+        }
         Command::Estimate {
             recording,
             hill,
+            model,
             phases,
             date,
             out,
@@ -510,14 +589,39 @@ fn run(cli: Cli) -> Result<()> {
             use telemark::formats::recording::Units;
             // Argument mistakes first, before any file is read.
             let sensitivities = parse_sensitivities(&sensitivities)?;
+            let units = Units {
+                gyro: gyro_unit.parse()?,
+                mag: mag_unit.parse()?,
+            };
+            let Some(hill) = hill else {
+                if phases.is_some() || date.is_some() || mag_ref_ut.is_some() || !bounds.is_empty()
+                {
+                    bail!(
+                        "--phases, --date, --mag-ref-ut and --bounds belong to a jump: give \
+                         --hill too, or leave them out for a recording without a hill"
+                    );
+                }
+                let opts = telemark::commands::OrientationOptions {
+                    model: model.unwrap_or_else(|| telemark::commands::DEFAULT_MODEL.to_owned()),
+                    units,
+                    cost: parse_cost(&cost)?,
+                    sensitivities,
+                    max_iterations,
+                    noise: noise.settings()?,
+                };
+                let o = telemark::commands::estimate_orientation(&recording, &opts, &out)?;
+                report_orientation(&recording, &o, &out);
+                return Ok(());
+            };
+            let Some(date) = date else {
+                bail!("--date is needed with --hill, for the World Magnetic Model");
+            };
             let opts = EstimateOptions {
+                model: model.unwrap_or_else(|| telemark::commands::MODEL.to_owned()),
                 hill: resolve_hill(&hill)?,
                 date: parse_date(&date)?,
                 mag_ref_ned_ut: mag_ref_ut.as_deref().map(parse_mag_override).transpose()?,
-                units: Units {
-                    gyro: gyro_unit.parse()?,
-                    mag: mag_unit.parse()?,
-                },
+                units,
                 cost: parse_cost(&cost)?,
                 sensitivities,
                 bounds: bounds
@@ -572,6 +676,7 @@ fn run(cli: Cli) -> Result<()> {
             jobs,
             shard,
             max_iterations,
+            model,
             resume,
         } => {
             use telemark::commands::{BatchOptions, batch};
@@ -580,6 +685,7 @@ fn run(cli: Cli) -> Result<()> {
                 jobs,
                 shard: shard.as_deref().map(str::parse).transpose()?,
                 max_iterations,
+                model,
                 resume,
             };
             let o = batch(&manifest, &out, &opts)?;

@@ -36,10 +36,11 @@ fn unknown_model_is_an_error() {
     let out = telemark(&["models", "ski_quaternion"]);
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).expect("utf-8");
+    // The list is the compiled models, whatever definitions there are.
     assert!(
-        err.contains(
-            "unknown model `ski_quaternion`; compiled models: quaternion_attitude, ski_euler"
-        ),
+        err.contains("unknown model `ski_quaternion`; compiled models: ")
+            && err.contains("ski_euler")
+            && err.contains("imu_9d"),
         "{err}"
     );
 }

@@ -1,0 +1,448 @@
+//! `estimate` of a recording without a hill (issue #12): the orientation of any 9-axis IMU
+//! relative to a local-level north-east-down frame whose north is magnetic north (the horizontal
+//! part of the field the sensor reads), by the model `imu_9d` unless `--model` names another.
+//!
+//! There is no jump, so no pseudo attitude: the rest windows come from the generic detector
+//! (`telemark_estimator::rest`), which also gives the gyro-bias guess and the initial state
+//! (the attitude gravity and the field give at the first sample, which must lie in a rest);
+//! every other sample is of the noise class `motion`. Outputs, each written atomically:
+//! - `attitude.csv` as for a jump (the reference frame is NED instead of the hill frame);
+//! - `orientation_std.csv`: per sample the achievable σ of the rotation's heading (about the
+//!   vertical), inclination (about the horizontal axes) and total angle, the σ of the error
+//!   measures of the BROAD benchmark (`telemark score`);
+//! - `params.json`: every θ entry of the model under its own name and unit (angles in degrees),
+//!   the noise, the consistency check and the log;
+//! - `report.svg`: the orientation with its σ, the corrected sensors and the consistency check.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use telemark_estimator::estimate::{
+    self as est, CostMode, HillGeometry, MlEstimate, NoiseSettings, Sensitivities, Settings,
+};
+use telemark_estimator::rest::{RestSettings, rest_windows};
+use telemark_models::Model;
+
+use super::estimate::report_inputs::{noise_report, noise_sigma};
+use super::estimate::{consistency_report, noise_parameters};
+use crate::formats::output::{
+    AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
+};
+use crate::formats::recording::{Recording, Units, load_recording};
+use crate::report::{ReportData, Strip, write_report};
+
+/// The model of a recording without a hill unless `--model` names another.
+pub const DEFAULT_MODEL: &str = "imu_9d";
+
+/// How to estimate a recording without a hill.
+#[derive(Debug, Clone)]
+pub struct OrientationOptions {
+    pub model: String,
+    pub units: Units,
+    pub cost: CostMode,
+    pub sensitivities: Sensitivities,
+    /// Levenberg-Marquardt iteration limit; `None` = the estimator's default.
+    pub max_iterations: Option<usize>,
+    pub noise: NoiseSettings,
+}
+
+/// What an orientation estimate wrote.
+#[derive(Debug, Clone)]
+pub struct Oriented {
+    pub status: Status,
+    pub params: Params,
+    /// Rest windows found, s.
+    pub rest: Vec<(f64, f64)>,
+    pub warnings: Vec<String>,
+}
+
+/// The recording's channels under the names a model's inputs and outputs use. With
+/// `drop_held`, a measured sensor's reading equal on all three axes to the one before is a held
+/// sample (a logger that repeats the last value of a slower sensor: a third of BROAD's
+/// magnetometer rows), no new measurement, so it is left out (NaN); the gyro (an input) is
+/// taken as it is.
+pub(crate) fn channels(rec: &Recording, drop_held: bool) -> est::Recording {
+    let mut r = est::Recording::new(rec.time.clone());
+    for (sensor, values, measured) in [
+        ("gyro", &rec.gyro, false),
+        ("acc", &rec.acc, drop_held),
+        ("mag", &rec.mag, drop_held),
+    ] {
+        let held = |k: usize| measured && k > 0 && values[k] == values[k - 1];
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            r = r.with_channel(
+                &format!("{sensor}_{axis}"),
+                (0..values.len())
+                    .map(|k| if held(k) { f64::NAN } else { values[k][i] })
+                    .collect(),
+            );
+        }
+    }
+    r
+}
+
+/// The model named `name`, or an error listing the models there are.
+pub fn model_by_name(name: &str) -> Result<&'static dyn Model> {
+    telemark_models::by_name(name).with_context(|| {
+        let known: Vec<&str> = telemark_models::MODELS.iter().map(|m| m.name()).collect();
+        format!(
+            "unknown model `{name}`; the models are: {}",
+            known.join(", ")
+        )
+    })
+}
+
+/// Refuses a model that needs a channel the recording does not have, or has no attitude.
+pub(crate) fn check_model(
+    model: &dyn Model,
+    input: &est::Recording,
+    path: &Path,
+) -> Result<[usize; 3]> {
+    let missing: Vec<&str> = model
+        .inputs()
+        .iter()
+        .chain(model.outputs())
+        .map(|v| v.name)
+        .filter(|n| !["roll", "pitch", "yaw"].contains(n) && input.channel(n).is_none())
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "{}: the model `{}` needs the columns {}, which the recording does not have",
+            path.display(),
+            model.name(),
+            missing.join(", ")
+        );
+    }
+    let angle = |name: &str| model.outputs().iter().position(|o| o.name == name);
+    match (angle("roll"), angle("pitch"), angle("yaw")) {
+        (Some(r), Some(p), Some(y)) => Ok([r, p, y]),
+        _ => bail!(
+            "the model `{}` has no outputs named roll, pitch and yaw, so it gives no orientation \
+             to write",
+            model.name()
+        ),
+    }
+}
+
+/// Estimates the orientation of `recording` and writes the outputs into `out`.
+pub fn estimate_orientation(
+    recording: &Path,
+    opts: &OrientationOptions,
+    out: &Path,
+) -> Result<Oriented> {
+    let model = model_by_name(&opts.model)?;
+    let rec = load_recording(recording, opts.units)?;
+    let input = channels(&rec, true);
+    let angles = check_model(model, &input, recording)?;
+    let rest = rest_windows(&rec.time, &rec.gyro, &rec.acc, &RestSettings::default());
+    let mut warnings = Vec::new();
+    if rest.is_empty() {
+        warnings.push(
+            "no rest window found (the sensor never lies still for 1 s): the gyro biases start \
+             at 0 and the initial attitude at the definition's values"
+                .to_owned(),
+        );
+    }
+    let mut settings = Settings {
+        mode: opts.cost,
+        sensitivities: opts.sensitivities,
+        noise: opts.noise.clone(),
+        ..Settings::default()
+    };
+    if let Some(n) = opts.max_iterations {
+        settings.lm.max_iterations = n;
+    }
+    let phases = est::Phases::without_jump(rest.clone());
+    let level = HillGeometry {
+        gamma: 0.0,
+        alpha: 0.0,
+    };
+    let r = est::estimate(model, &input, &phases, &level, &[], &settings)
+        .with_context(|| format!("{}: the estimate could not run", recording.display()))?;
+    warnings.extend(r.warnings.iter().cloned());
+    let status = if r.converged {
+        Status::Ok
+    } else {
+        Status::NotConverged
+    };
+    let params = params_of(model, &r, opts, &warnings);
+    write_outputs(out, model, &rec, &r, angles, &params, &rest)?;
+    Ok(Oriented {
+        status,
+        params,
+        rest,
+        warnings,
+    })
+}
+
+/// `params.json` of an orientation estimate: θ under its own names (angles in degrees).
+fn params_of(
+    model: &dyn Model,
+    r: &MlEstimate,
+    opts: &OrientationOptions,
+    warnings: &[String],
+) -> Params {
+    let deg = 180.0 / std::f64::consts::PI;
+    let mut parameters: Vec<Parameter> = (0..r.noise_layout.first)
+        .map(|i| {
+            let k = if r.units[i] == "rad" { deg } else { 1.0 };
+            Parameter {
+                name: r.names[i].clone(),
+                unit: if k == 1.0 { r.units[i] } else { "deg" }.to_owned(),
+                value: r.theta[i] * k,
+                std: r.sigma[i].map(|s| s * k),
+                rel_std: r.relative_sigma[i],
+            }
+        })
+        .collect();
+    parameters.extend(noise_parameters(r));
+    let mut log = warnings.to_vec();
+    log.push(if r.converged {
+        format!(
+            "the model `{}` converged after {} iterations",
+            model.name(),
+            r.iterations
+        )
+    } else {
+        format!(
+            "the model `{}` did not converge ({}): {}",
+            model.name(),
+            r.status,
+            r.unexplained.as_deref().unwrap_or("see the warnings above")
+        )
+    });
+    Params {
+        parameters,
+        converged: r.converged,
+        iterations: r.iterations,
+        cost: r.cost,
+        cost_mode: opts.cost.name().to_owned(),
+        sensitivities: match opts.sensitivities {
+            Sensitivities::Analytic => "analytic",
+            Sensitivities::FdForward { .. } => "fd-forward",
+            Sensitivities::FdCentral { .. } => "fd-central",
+        }
+        .to_owned(),
+        noise_mode: r.noise_layout.mode.name().to_owned(),
+        consistency: consistency_report(r),
+        noise_used: Vec::new(),
+        log,
+        provenance: None,
+    }
+}
+
+/// The achievable σ of the rotation error about the vertical (heading), about the horizontal
+/// axes (inclination) and in all (the root of the trace), rad: the angles' covariance
+/// `G (P^s + J C Jᵀ) Gᵀ` carried to a small rotation in the reference frame, `δ = E δ(φ, θ, ψ)`
+/// with `E = [R_z R_y e_x, R_z e_y, e_z]` for z-y-x angles.
+pub fn rotation_std(
+    model: &dyn Model,
+    r: &MlEstimate,
+    inputs: &[f64],
+    angles: [usize; 3],
+    k: usize,
+) -> [f64; 3] {
+    let (nx, nu) = (r.nx, model.nu());
+    let p = &r.theta[nx..nx + model.np()];
+    let c: Vec<f64> = model.constants().iter().map(|c| c.default).collect();
+    let mut dgdx = vec![0.0; model.ny() * nx];
+    model.dgdx(
+        &telemark_models::Point {
+            x: r.state(k),
+            u: &inputs[k * nu..(k + 1) * nu],
+            p,
+            c: &c,
+        },
+        &mut dgdx,
+    );
+    let cov = &r.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
+    let out = r.output(k);
+    let (pitch, yaw) = (out[angles[1]], out[angles[2]]);
+    let e = [
+        [yaw.cos() * pitch.cos(), -yaw.sin(), 0.0],
+        [yaw.sin() * pitch.cos(), yaw.cos(), 0.0],
+        [-pitch.sin(), 0.0, 1.0],
+    ];
+    // L = E G (3 × nx); Σ_δ = L P Lᵀ.
+    let l: Vec<[f64; 3]> = (0..nx)
+        .map(|s| {
+            let g = |a: usize| dgdx[angles[a] * nx + s];
+            std::array::from_fn(|row| (0..3).map(|a| e[row][a] * g(a)).sum())
+        })
+        .collect();
+    let var = |row: usize| -> f64 {
+        (0..nx)
+            .map(|a| l[a][row] * (0..nx).map(|b| cov[a * nx + b] * l[b][row]).sum::<f64>())
+            .sum()
+    };
+    let (vx, vy, vz) = (var(0).max(0.0), var(1).max(0.0), var(2).max(0.0));
+    [vz.sqrt(), (vx + vy).sqrt(), (vx + vy + vz).sqrt()]
+}
+
+fn write_outputs(
+    out: &Path,
+    model: &dyn Model,
+    rec: &Recording,
+    r: &MlEstimate,
+    angles: [usize; 3],
+    params: &Params,
+    rest: &[(f64, f64)],
+) -> Result<()> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
+    let deg = |v: f64| v.to_degrees();
+    let n = r.time.len();
+    let attitude_deg: Vec<[f64; 3]> = (0..n)
+        .map(|k| angles.map(|i| deg(r.output(k)[i])))
+        .collect();
+    let std_deg: Vec<[f64; 3]> = (0..n)
+        .map(|k| angles.map(|i| deg(r.output_std[k * r.ny + i])))
+        .collect();
+    let rows: Vec<AttitudeRow> = (0..n)
+        .map(|k| AttitudeRow {
+            time_s: r.time[k],
+            angles_deg: attitude_deg[k],
+            std_deg: std_deg[k],
+        })
+        .collect();
+    let inputs = input_matrix(model, rec);
+    let report_tmp = out.join(".report.svg.partial");
+    let report = report_data(model, rec, r, params, rest, &attitude_deg, &std_deg);
+    if let Err(e) = write_report_owned(&report_tmp, &report) {
+        let _ = std::fs::remove_file(&report_tmp);
+        return Err(e.context(format!("{}: cannot write report.svg", out.display())));
+    }
+    write_attitude(&out.join("attitude.csv"), &rows)?;
+    write_atomic(&out.join("orientation_std.csv"), |w| {
+        writeln!(
+            w,
+            "time_s,heading_std_deg,inclination_std_deg,total_std_deg"
+        )?;
+        for k in 0..n {
+            let [h, i, t] = rotation_std(model, r, &inputs, angles, k).map(deg);
+            writeln!(w, "{},{h:.6},{i:.6},{t:.6}", r.time[k])?;
+        }
+        Ok(())
+    })?;
+    write_params(&out.join("params.json"), params)?;
+    std::fs::rename(&report_tmp, out.join("report.svg"))
+        .with_context(|| format!("{}: cannot write report.svg", out.display()))?;
+    Ok(())
+}
+
+/// The model's inputs per sample, `N × nu`, by name from the recording's channels.
+fn input_matrix(model: &dyn Model, rec: &Recording) -> Vec<f64> {
+    let input = channels(rec, false);
+    let columns: Vec<&[f64]> = model
+        .inputs()
+        .iter()
+        .map(|v| input.channel(v.name).expect("checked by check_model"))
+        .collect();
+    (0..rec.time.len())
+        .flat_map(|k| columns.iter().map(move |c| c[k]))
+        .collect()
+}
+
+/// What `report.svg` shows of an orientation estimate: no phases and no pseudo attitude; the
+/// magnetometer as measured and as the model predicts it (outputs `mag_x`, `mag_y`, `mag_z`),
+/// the gyro less the parameters named `gyro_bias_x`, … where the model has them.
+fn report_data<'a>(
+    model: &dyn Model,
+    rec: &'a Recording,
+    r: &'a MlEstimate,
+    params: &Params,
+    rest: &[(f64, f64)],
+    attitude_deg: &'a [[f64; 3]],
+    std_deg: &'a [[f64; 3]],
+) -> OwnedReport<'a> {
+    let n = r.time.len();
+    let output = |name: &str| model.outputs().iter().position(|o| o.name == name);
+    let mag_index = ["mag_x", "mag_y", "mag_z"].map(output);
+    let mag_estimated = (0..n)
+        .map(|k| mag_index.map(|i| i.map_or(f64::NAN, |i| r.output(k)[i])))
+        .collect();
+    let bias = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"].map(|name| {
+        r.names
+            .iter()
+            .position(|n| n == name)
+            .map_or(0.0, |i| r.theta[i])
+    });
+    let gyro_corrected = rec
+        .gyro
+        .iter()
+        .map(|g| [g[0] - bias[0], g[1] - bias[1], g[2] - bias[2]])
+        .collect();
+    let class_of: Vec<usize> = r.noise_layout.class_of.iter().map(|c| c.index()).collect();
+    let classes = est::NoiseClass::ALL.map(|c| c.name().to_owned()).to_vec();
+    let noise_params: Vec<&Parameter> = params
+        .parameters
+        .iter()
+        .skip(r.noise_layout.first)
+        .collect();
+    let sigmas = noise_params
+        .iter()
+        .zip(r.noise())
+        .map(|(p, n)| noise_sigma(p, n.at_bound))
+        .collect();
+    let relative = (r.nx..r.noise_layout.first)
+        .map(|i| (r.names[i].clone(), r.relative_sigma[i]))
+        .collect();
+    OwnedReport {
+        title: format!("{} ({})", rec.path.display(), model.name()),
+        time: &r.time,
+        attitude_deg,
+        std_deg,
+        pseudo_deg: vec![[f64::NAN; 3]; n],
+        static_windows: rest.iter().map(|&(a, b)| [a, b]).collect(),
+        mag_measured: &rec.mag,
+        mag_estimated,
+        gyro_corrected,
+        parameters: relative,
+        strips: vec![Strip::from_samples(
+            "noise class",
+            classes,
+            &r.time,
+            &class_of,
+        )],
+        noise: noise_report(None, sigmas, &params.consistency),
+    }
+}
+
+/// The owned parts of a [`ReportData`] of an orientation estimate.
+struct OwnedReport<'a> {
+    title: String,
+    time: &'a [f64],
+    attitude_deg: &'a [[f64; 3]],
+    std_deg: &'a [[f64; 3]],
+    pseudo_deg: Vec<[f64; 3]>,
+    static_windows: Vec<[f64; 2]>,
+    mag_measured: &'a [[f64; 3]],
+    mag_estimated: Vec<[f64; 3]>,
+    gyro_corrected: Vec<[f64; 3]>,
+    parameters: Vec<(String, Option<f64>)>,
+    strips: Vec<Strip>,
+    noise: crate::report::NoiseReport,
+}
+
+fn write_report_owned(path: &Path, o: &OwnedReport) -> Result<()> {
+    write_report(
+        path,
+        &ReportData {
+            title: o.title.clone(),
+            time: o.time,
+            attitude_deg: o.attitude_deg,
+            attitude_std_deg: o.std_deg,
+            pseudo_deg: &o.pseudo_deg,
+            phase_marks: &[],
+            static_windows: &o.static_windows,
+            mag_measured: o.mag_measured,
+            mag_estimated: &o.mag_estimated,
+            gyro_corrected: &o.gyro_corrected,
+            initial_attitude_std_deg: &[],
+            parameters: &o.parameters,
+            truth_deg: None,
+            strips: &o.strips,
+            noise: Some(&o.noise),
+        },
+    )
+}
