@@ -9,8 +9,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 
 use super::estimate::{
-    EstimateOptions, Estimated, Outcome, estimate_recording, guarded, jump_folder, parse_cost,
-    parse_sensitivities, read_sources,
+    EstimateOptions, Estimated, MODEL, Outcome, estimate_recording, guarded, jump_folder,
+    parse_cost, parse_sensitivities, read_sources,
 };
 use crate::formats::camp::{Camp, CampRecording, load_camp};
 use crate::formats::output::{Status, SummaryRow, write_summary};
@@ -58,6 +58,8 @@ pub struct BatchOptions {
     pub shard: Option<Shard>,
     /// Levenberg-Marquardt iteration limit of every estimate (default the estimator's).
     pub max_iterations: Option<usize>,
+    /// The model of every estimate instead of the manifest's (default ski_euler).
+    pub model: Option<String>,
     /// Skip the recordings whose outputs are complete and were made from the same inputs and
     /// settings (see `resume`), reading their summary rows back from those outputs.
     pub resume: bool,
@@ -158,6 +160,11 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
     let camp = load_camp(manifest)?;
     let d = &camp.defaults;
     let estimate_opts = EstimateOptions {
+        model: opts
+            .model
+            .clone()
+            .or_else(|| d.model.clone())
+            .unwrap_or_else(|| MODEL.to_owned()),
         hill: camp.hill.clone(),
         date: camp.date,
         mag_ref_ned_ut: d.mag_ref_ned_ut,

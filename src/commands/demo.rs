@@ -83,6 +83,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
             jobs: opts.jobs,
             shard: None,
             max_iterations: None,
+            model: None,
             resume: false,
         },
     )?;

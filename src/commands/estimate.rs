@@ -11,7 +11,7 @@ use telemark_estimator::estimate::{
     Sensitivities, Settings, TrackRest,
 };
 use telemark_estimator::lm::IterationRecord;
-use telemark_models::{Model, Point};
+use telemark_models::Model;
 
 use crate::formats::field::{Date, reference_field};
 use crate::formats::hill::Hill;
@@ -46,6 +46,9 @@ const FD_CENTRAL_STEP: f64 = 1e-4;
 /// How to estimate a recording.
 #[derive(Debug, Clone)]
 pub struct EstimateOptions {
+    /// The model (`telemark models`); [`MODEL`] unless the user names another. Its states are
+    /// the Euler angles or map to them through its outputs `roll`, `pitch`, `yaw`.
+    pub model: String,
     pub hill: Hill,
     /// Date of the jump, for the World Magnetic Model.
     pub date: Date,
@@ -167,20 +170,9 @@ fn wrap_deg(x: f64) -> f64 {
     (x + 180.0).rem_euclid(360.0) - 180.0
 }
 
-/// The recording's channels, named as the model's inputs and outputs.
+/// The recording's channels, named as the model's inputs and outputs (every sample kept).
 fn channels(rec: &Recording) -> est::Recording {
-    let mut r = est::Recording::new(rec.time.clone());
-    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-        r = r.with_channel(
-            &format!("gyro_{axis}"),
-            rec.gyro.iter().map(|v| v[i]).collect(),
-        );
-        r = r.with_channel(
-            &format!("mag_{axis}"),
-            rec.mag.iter().map(|v| v[i]).collect(),
-        );
-    }
-    r
+    super::orientation::channels(rec, false)
 }
 
 fn log_line(names: &[String], rec: &IterationRecord) -> String {
@@ -373,8 +365,7 @@ pub fn estimate_recording(
     opts: &EstimateOptions,
     out_dir: &Path,
 ) -> Result<Outcome> {
-    let model = telemark_models::by_name(MODEL)
-        .ok_or_else(|| anyhow!("the model `{MODEL}` is not compiled in"))?;
+    let model = super::orientation::model_by_name(&opts.model)?;
     let sources = read_sources(recording, phases, opts)?;
     let rec = parse_recording(recording, &sources.recording, opts.units)?;
     let mut jumps = match (phases, &sources.phases) {
@@ -483,11 +474,15 @@ fn estimate_jump(
         gamma: opts.hill.inrun_angle_deg.to_radians(),
         alpha: opts.hill.takeoff_angle_deg.to_radians(),
     };
-    let constants = [
+    // The reference field, for a model that has it as constants.
+    let constants: Vec<(&str, f64)> = [
         ("mag_ref_x", field[0]),
         ("mag_ref_y", field[1]),
         ("mag_ref_z", field[2]),
-    ];
+    ]
+    .into_iter()
+    .filter(|(name, _)| model.constants().iter().any(|c| c.name == *name))
+    .collect();
     let settings = Settings {
         mode: opts.cost,
         sensitivities: opts.sensitivities,
@@ -509,23 +504,9 @@ fn estimate_jump(
     let r = est::estimate(model, &input, &est_phases, &geometry, &constants, &settings)
         .with_context(|| format!("{}: the estimation failed", recording.display()))?;
 
-    check_singularity(recording, &r)?;
-
-    // θ̂ under the params.json names and units.
-    let mut values = [0.0; 12];
-    let mut std = [None; 12];
-    let mut rel_std = [None; 12];
-    for (i, (name, _)) in PARAMETERS.iter().enumerate() {
-        let (theta, k) = theta_name(name);
-        let j = r
-            .names
-            .iter()
-            .position(|n| *n == theta)
-            .ok_or_else(|| anyhow!("the model `{MODEL}` has no parameter `{theta}`"))?;
-        values[i] = r.theta[j] / k;
-        std[i] = r.sigma[j].map(|s| s / k);
-        rel_std[i] = r.relative_sigma[j];
-    }
+    let angles = super::orientation::check_model(model, &input, recording)?;
+    check_singularity(recording, &r, angles[1], model.name())?;
+    let (values, std, rel_std) = the_twelve(model, &r, angles)?;
     let status = if r.converged {
         Status::Ok
     } else {
@@ -552,6 +533,7 @@ fn estimate_jump(
         warnings.push(verdict.clone());
     }
     let mut params = params_json(&r, opts, &values, &std, &rel_std, &warnings, verdict);
+    params.parameters.extend(other_parameters(&r));
     let noise = noise_columns(&r);
     params.noise_used = NOISE_COLUMNS
         .iter()
@@ -569,14 +551,13 @@ fn estimate_jump(
     let mut attitude_deg = Vec::with_capacity(n);
     let mut attitude_std_deg = Vec::with_capacity(n);
     for k in 0..n {
-        let x = r.state(k);
+        let y = r.output(k);
         attitude_deg.push([
-            wrap_deg(x[0].to_degrees()),
-            x[1].to_degrees(),
-            wrap_deg(x[2].to_degrees()),
+            wrap_deg(y[angles[0]].to_degrees()),
+            y[angles[1]].to_degrees(),
+            wrap_deg(y[angles[2]].to_degrees()),
         ]);
-        let s = &r.achievable_std[k * r.nx..k * r.nx + 3];
-        attitude_std_deg.push([s[0], s[1], s[2]].map(f64::to_degrees));
+        attitude_std_deg.push(angles.map(|i| r.output_std[k * r.ny + i].to_degrees()));
     }
     let rows: Vec<AttitudeRow> = (0..n)
         .map(|k| AttitudeRow {
@@ -594,7 +575,6 @@ fn estimate_jump(
         input: &input,
         est_phases: &est_phases,
         geometry: &geometry,
-        field,
         estimate: &r,
         attitude_deg: &attitude_deg,
         attitude_std_deg: &attitude_std_deg,
@@ -640,6 +620,59 @@ fn estimate_jump(
     })
 }
 
+/// The 12 of [`PARAMETERS`] in their units, with their σ and relative σ. A model whose
+/// states are not the Euler angles (a quaternion) gives the initial attitude as its angle
+/// outputs at the first sample, with their achievable σ (which is the Cramér-Rao σ there, the
+/// smoother's own covariance of the initial state being part of it).
+#[allow(clippy::type_complexity)]
+fn the_twelve(
+    model: &dyn Model,
+    r: &MlEstimate,
+    angles: [usize; 3],
+) -> Result<([f64; 12], [Option<f64>; 12], [Option<f64>; 12])> {
+    let mut values = [0.0; 12];
+    let mut std = [None; 12];
+    let mut rel_std = [None; 12];
+    for (i, (name, _)) in PARAMETERS.iter().enumerate() {
+        let (theta, k) = theta_name(name);
+        match r.names.iter().position(|n| *n == theta) {
+            Some(j) => {
+                values[i] = r.theta[j] / k;
+                std[i] = r.sigma[j].map(|s| s / k);
+                rel_std[i] = r.relative_sigma[j];
+            }
+            None if i < 3 => {
+                let (value, sigma) = (r.output(0)[angles[i]], r.output_std[angles[i]]);
+                values[i] = value / k;
+                std[i] = sigma.is_finite().then_some(sigma / k);
+                rel_std[i] = std[i].map(|s| s / values[i].abs());
+            }
+            None => bail!(
+                "the model `{}` has no parameter `{theta}`: a jump's outputs need the sensor \
+                 errors of ski_euler",
+                model.name()
+            ),
+        }
+    }
+    Ok((values, std, rel_std))
+}
+
+/// The model's parameters beyond the 12 of [`PARAMETERS`] (an accelerometer's biases, gyro
+/// scale factors), as `params.json` lists them after the noise.
+fn other_parameters(r: &MlEstimate) -> Vec<Parameter> {
+    let known: Vec<String> = PARAMETERS.iter().map(|(n, _)| theta_name(n).0).collect();
+    (r.nx..r.noise_layout.first)
+        .filter(|&i| !known.contains(&r.names[i]))
+        .map(|i| Parameter {
+            name: r.names[i].clone(),
+            unit: r.units[i].to_owned(),
+            value: r.theta[i],
+            std: r.sigma[i],
+            rel_std: r.relative_sigma[i],
+        })
+        .collect()
+}
+
 /// `params.json` of an estimate: the 12 parameters in their `params.json` units, the estimated
 /// noise, the consistency check and the log.
 fn params_json(
@@ -665,21 +698,46 @@ fn params_json(
             rel_std: rel_std[i],
         })
         .collect();
-    for n in r.noise() {
-        // Angles in degrees, as everywhere in the outputs.
-        let k = if n.parameter.unit == "rad" {
-            180.0 / std::f64::consts::PI
-        } else {
-            1.0
-        };
-        parameters.push(Parameter {
-            name: n.parameter.name.clone(),
-            unit: if k == 1.0 { n.parameter.unit } else { "deg" }.to_owned(),
-            value: n.sigma * k,
-            std: n.std.map(|s| s * k),
-            rel_std: n.rel_std,
-        });
+    parameters.extend(noise_parameters(r));
+    Params {
+        parameters,
+        converged: r.converged,
+        iterations: r.iterations,
+        cost: r.cost,
+        cost_mode: opts.cost.name().to_owned(),
+        sensitivities: sensitivities_name(opts.sensitivities).to_owned(),
+        noise_mode: r.noise_layout.mode.name().to_owned(),
+        consistency: consistency_report(r),
+        noise_used: Vec::new(),
+        log,
+        provenance: None,
     }
+}
+
+/// The estimated noise σ as `params.json` lists them (angles in degrees, as everywhere in the
+/// outputs).
+pub(crate) fn noise_parameters(r: &MlEstimate) -> Vec<Parameter> {
+    r.noise()
+        .iter()
+        .map(|n| {
+            let k = if n.parameter.unit == "rad" {
+                180.0 / std::f64::consts::PI
+            } else {
+                1.0
+            };
+            Parameter {
+                name: n.parameter.name.clone(),
+                unit: if k == 1.0 { n.parameter.unit } else { "deg" }.to_owned(),
+                value: n.sigma * k,
+                std: n.std.map(|s| s * k),
+                rel_std: n.rel_std,
+            }
+        })
+        .collect()
+}
+
+/// `params.json`'s consistency check of an estimate.
+pub(crate) fn consistency_report(r: &MlEstimate) -> ConsistencyReport {
     let class_report = |c: &ClassConsistency| ClassReport {
         class: c.class.name().to_owned(),
         samples: c.samples,
@@ -689,23 +747,11 @@ fn params_json(
         upper: c.upper / c.dof as f64,
         within: c.within(),
     };
-    Params {
-        parameters,
-        converged: r.converged,
-        iterations: r.iterations,
-        cost: r.cost,
-        cost_mode: opts.cost.name().to_owned(),
-        sensitivities: sensitivities_name(opts.sensitivities).to_owned(),
-        noise_mode: r.noise_layout.mode.name().to_owned(),
-        consistency: ConsistencyReport {
-            band: est::BAND_PROBABILITY,
-            classes: r.consistency.classes.iter().map(class_report).collect(),
-            pseudo_attitude: r.consistency.pseudo.as_ref().map(class_report),
-            within: r.consistency.all_within(),
-        },
-        noise_used: Vec::new(),
-        log,
-        provenance: None,
+    ConsistencyReport {
+        band: est::BAND_PROBABILITY,
+        classes: r.consistency.classes.iter().map(class_report).collect(),
+        pseudo_attitude: r.consistency.pseudo.as_ref().map(class_report),
+        within: r.consistency.all_within(),
     }
 }
 
@@ -793,14 +839,14 @@ fn write_outputs(
 }
 
 /// Refuses an attitude that passes within [`SINGULAR_PITCH_MARGIN_DEG`] of ±90° pitch.
-fn check_singularity(recording: &Path, r: &MlEstimate) -> Result<()> {
+fn check_singularity(recording: &Path, r: &MlEstimate, pitch: usize, model: &str) -> Result<()> {
     let limit = 90.0 - SINGULAR_PITCH_MARGIN_DEG;
     for k in 0..r.time.len() {
-        let pitch = r.state(k)[1].to_degrees();
+        let pitch = r.output(k)[pitch].to_degrees();
         if pitch.abs() > limit {
             bail!(
                 "{}: at t = {:.3} s the smoothed pitch is {pitch:.1}°, within {SINGULAR_PITCH_MARGIN_DEG}° of ±90°: \
-                 the Euler-angle model `{MODEL}` is singular there (gimbal lock), so its roll and yaw are meaningless; \
+                 the Euler angles of the model `{model}` are singular there (gimbal lock), so its roll and yaw are meaningless; \
                  no output written",
                 recording.display(),
                 r.time[k]
@@ -811,7 +857,7 @@ fn check_singularity(recording: &Path, r: &MlEstimate) -> Result<()> {
 }
 
 /// Everything `report.svg` shows, gathered from the estimate.
-mod report_inputs {
+pub(crate) mod report_inputs {
     use super::*;
     use crate::report::{Consistency, ConsistencyEntry, NoiseReport, NoiseSigma, Strip};
     use telemark_estimator::estimate::NoiseMode;
@@ -823,8 +869,6 @@ mod report_inputs {
         pub input: &'a est::Recording,
         pub est_phases: &'a est::Phases,
         pub geometry: &'a HillGeometry,
-        /// Reference field in the hill frame, µT.
-        pub field: [f64; 3],
         pub estimate: &'a MlEstimate,
         pub attitude_deg: &'a [[f64; 3]],
         pub attitude_std_deg: &'a [[f64; 3]],
@@ -837,18 +881,7 @@ mod report_inputs {
     /// The report's noise row: the estimated noise parameters as `params.json` has them, or
     /// the σ used and why they are fixed; and the consistency check.
     pub(super) fn noise(r: &MlEstimate, params: &Params, opts: &EstimateOptions) -> NoiseReport {
-        let sigma = |p: &Parameter, at_bound: bool| NoiseSigma {
-            name: p.name.clone(),
-            unit: match p.unit.as_str() {
-                "uT" => "µT",
-                "deg" => "°",
-                other => other,
-            }
-            .to_owned(),
-            value: p.value,
-            std: p.std,
-            at_bound,
-        };
+        let sigma = noise_sigma;
         let estimated = r.noise();
         let (fixed, sigmas) = if estimated.is_empty() {
             let why = match (r.noise_layout.mode, opts.noise.mode) {
@@ -867,6 +900,31 @@ mod report_inputs {
             let rows = params.parameters[PARAMETERS.len()..].iter().zip(&estimated);
             (None, rows.map(|(p, n)| sigma(p, n.at_bound)).collect())
         };
+        noise_report(fixed, sigmas, &params.consistency)
+    }
+
+    /// One row of the report's noise table, from its `params.json` entry.
+    pub(crate) fn noise_sigma(p: &Parameter, at_bound: bool) -> NoiseSigma {
+        NoiseSigma {
+            name: p.name.clone(),
+            unit: match p.unit.as_str() {
+                "uT" => "µT",
+                "deg" => "°",
+                other => other,
+            }
+            .to_owned(),
+            value: p.value,
+            std: p.std,
+            at_bound,
+        }
+    }
+
+    /// The report's noise row from its σ and `params.json`'s consistency check.
+    pub(crate) fn noise_report(
+        fixed: Option<String>,
+        sigmas: Vec<NoiseSigma>,
+        check: &ConsistencyReport,
+    ) -> NoiseReport {
         let entry = |c: &ClassReport, label: &str| ConsistencyEntry {
             label: label.to_owned(),
             mean: c.mean,
@@ -874,7 +932,6 @@ mod report_inputs {
             upper: c.upper,
             degrees_of_freedom: c.degrees_of_freedom,
         };
-        let check = &params.consistency;
         NoiseReport {
             fixed,
             sigmas,
@@ -892,27 +949,29 @@ mod report_inputs {
     /// Writes `report.svg` with `crate::report`.
     pub(super) fn write(path: &Path, i: &Inputs) -> Result<()> {
         let r = i.estimate;
-        let nx = r.nx;
         let n = r.time.len();
         let z = est::build_measurements(i.model, i.input, i.est_phases, i.geometry)?;
+        let output = |name: &str| i.model.outputs().iter().position(|o| o.name == name);
+        let angles = ["roll", "pitch", "yaw"].map(output);
         let pseudo_deg: Vec<[f64; 3]> = (0..n)
-            .map(|k| [0, 1, 2].map(|s| z.get(k, s).map_or(f64::NAN, f64::to_degrees)))
-            .collect();
-        let p = &r.theta[nx..nx + i.model.np()];
-        let mut g = vec![0.0; i.model.ny()];
-        let mag_estimated: Vec<[f64; 3]> = (0..n)
             .map(|k| {
-                let at = Point {
-                    x: r.state(k),
-                    u: &i.recording.gyro[k],
-                    p,
-                    c: &i.field,
-                };
-                i.model.g(&at, &mut g);
-                [g[3], g[4], g[5]]
+                angles.map(|s| {
+                    s.and_then(|s| z.get(k, s))
+                        .map_or(f64::NAN, f64::to_degrees)
+                })
             })
             .collect();
-        let bias = [p[0], p[1], p[2]];
+        // The magnetometer as the model predicts it at the smoothed states.
+        let mag = ["mag_x", "mag_y", "mag_z"].map(output);
+        let mag_estimated: Vec<[f64; 3]> = (0..n)
+            .map(|k| mag.map(|m| m.map_or(f64::NAN, |m| r.output(k)[m])))
+            .collect();
+        let bias = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"].map(|b| {
+            r.names
+                .iter()
+                .position(|n| n == b)
+                .map_or(0.0, |j| r.theta[j])
+        });
         let gyro_corrected: Vec<[f64; 3]> = i
             .recording
             .gyro

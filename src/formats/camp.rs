@@ -5,6 +5,7 @@
 //! date = 2025-08-15                # a TOML date or "YYYY-MM-DD"
 //!
 //! [defaults]                       # all optional
+//! model = "ski_euler_acc"          # a model of `telemark models` (default ski_euler)
 //! gyro_unit = "deg/s"              # rad/s | deg/s
 //! mag_unit = "uT"                  # uT | nT | mG | gauss
 //! cost = "paper"                   # paper | fem | pem
@@ -62,6 +63,8 @@ pub struct Camp {
 /// Settings for every recording of the camp; `None` leaves the command-line default.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Defaults {
+    /// A model of `telemark models`, checked at load.
+    pub model: Option<String>,
     pub units: Units,
     pub cost: Option<String>,
     pub sensitivities: Option<String>,
@@ -98,6 +101,7 @@ struct RawCamp {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawDefaults {
+    model: Option<Spanned<String>>,
     gyro_unit: Option<Spanned<String>>,
     mag_unit: Option<Spanned<String>>,
     cost: Option<Spanned<String>>,
@@ -243,6 +247,21 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
 
     let mut defaults = Defaults::default();
     if let Some(d) = &raw.defaults {
+        if let Some(m) = &d.model {
+            let known: Vec<&str> = telemark_models::MODELS.iter().map(|m| m.name()).collect();
+            if !known.contains(&m.get_ref().as_str()) {
+                return Err(invalid(
+                    span_line(text, m),
+                    "model",
+                    format!(
+                        "`{}` is not one of {}",
+                        excerpt(m.get_ref()),
+                        known.join(", ")
+                    ),
+                ));
+            }
+            defaults.model = Some(m.get_ref().clone());
+        }
         if let Some(u) = &d.gyro_unit {
             defaults.units.gyro = u.get_ref().parse().map_err(|e: FormatError| {
                 invalid(span_line(text, u), "gyro_unit", e.to_string())

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 use telemark_estimator::estimate::{PerClass, Sensitivities};
 
-use super::{EstimateOptions, MODEL, sensitivities_name};
+use super::{EstimateOptions, sensitivities_name};
 use crate::formats::provenance::{InputFile, Provenance};
 use crate::formats::read_bytes;
 use crate::formats::recording::Units;
@@ -58,6 +58,7 @@ pub(super) fn truth_path(recording: &Path) -> PathBuf {
 /// name, so that a new option does not compile until it is recorded here too.
 fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
     let EstimateOptions {
+        model,
         hill,
         date,
         mag_ref_ned_ut,
@@ -94,7 +95,7 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         .map(|(name, lo, hi)| format!("{name}={}:{}", shown(*lo), shown(*hi)))
         .collect();
     serde_json::json!({
-        "model": MODEL,
+        "model": model,
         "hill": hill,
         "date": date.to_string(),
         "mag_ref_ned_ut": mag_ref_ned_ut,
