@@ -34,6 +34,7 @@ fn pass(c: &mut Criterion) {
             class: Vec::new(),
             input_std: vec![0.05; 3],
             output_std: vec![0.02, 0.02, 0.02, 1.0, 1.0, 1.0],
+            input_extra_var: Vec::new(),
         };
         let field = sim::m_in(config.hill.azimuth) * nalgebra::Vector3::from(config.field_ned);
         let p = [0.0; 9];

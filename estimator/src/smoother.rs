@@ -24,7 +24,8 @@
 //! [Φ_k Γ_k ∂x_{k+1}/∂p] = [I 0 0] + h/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4),
 //! ```
 //!
-//! and `Q_k = Γ_k diag(σ_u²) Γ_kᵀ`. Every model evaluation is checked for non-finite values,
+//! and `Q_k = Γ_k diag(σ_u² + q_k) Γ_kᵀ`, `q_k` an extra variance where an input was not measured
+//! ([`Noise::input_extra_var`]). Every model evaluation is checked for non-finite values,
 //! which yield [`SmootherError::NonFinite`] naming the sample, never a silently regularised
 //! result. A model that is only nearly singular stays finite: the Euler-angle model at the `f64`
 //! nearest to ±90° pitch gives rates of ~1e16, which surface as
@@ -170,6 +171,11 @@ pub struct Noise {
     /// Standard deviation `σ_y` of the measurement noise of each output, `classes × ny`;
     /// `R_k = diag(σ_y²)` with the row of sample `k`'s class.
     pub output_std: Vec<f64>,
+    /// Extra variance of each input's noise on each interval, `N × nu` (row `k` is the interval
+    /// `k → k+1`), added to `σ_u²` of its class: what is not known about an input that was not
+    /// measured there (a bridged gap, a saturated sample; see `estimate::bridge`). It does not
+    /// depend on θ. Empty: none.
+    pub input_extra_var: Vec<f64>,
 }
 
 impl Noise {
@@ -180,12 +186,26 @@ impl Noise {
             class: Vec::new(),
             input_std,
             output_std,
+            input_extra_var: Vec::new(),
         }
     }
 
     /// The class of sample `k`.
     pub fn class_of(&self, k: usize) -> usize {
         self.class.get(k).map_or(0, |&c| c as usize)
+    }
+
+    /// The input noise variances of the interval `k → k+1` into `out` (`nu`): `var_u` (the
+    /// squared `input_std` of every class) of the interval's class plus its extra variance.
+    pub(crate) fn interval_input_var(&self, var_u: &[f64], k: usize, out: &mut [f64]) {
+        let nu = out.len();
+        let class = self.class_of(k);
+        out.copy_from_slice(&var_u[class * nu..(class + 1) * nu]);
+        if let Some(extra) = self.input_extra_var.get(k * nu..(k + 1) * nu) {
+            for (v, e) in out.iter_mut().zip(extra) {
+                *v += e;
+            }
+        }
     }
 }
 
@@ -698,6 +718,8 @@ impl Rk4 {
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     var_u: Vec<f64>,
+    /// The input noise variances of one interval.
+    var_k: Vec<f64>,
     var_y: Vec<f64>,
     dgdx: Vec<f64>,
     h: Vec<f64>,
@@ -716,6 +738,7 @@ impl Scratch {
     fn resize(&mut self, nx: usize, nu: usize, ny: usize, classes: usize) {
         for (v, len) in [
             (&mut self.var_u, classes * nu),
+            (&mut self.var_k, nu),
             (&mut self.var_y, classes * ny),
             (&mut self.dgdx, ny * nx),
             (&mut self.h, ny * nx),
@@ -864,10 +887,18 @@ fn validate<M: Model + ?Sized>(model: &M, pr: &Problem) -> Result<(), SmootherEr
             return Err(invalid(format!("{what}[{i}] is not finite")));
         }
     }
+    if !pr.noise.input_extra_var.is_empty() {
+        check_len(
+            "noise.input_extra_var",
+            pr.noise.input_extra_var.len(),
+            n * nu,
+        )?;
+    }
     for (what, v) in [
         ("noise.p0_diag", &pr.noise.p0_diag),
         ("noise.input_std", &pr.noise.input_std),
         ("noise.output_std", &pr.noise.output_std),
+        ("noise.input_extra_var", &pr.noise.input_extra_var),
     ] {
         if let Some(i) = v.iter().position(|x| !(x.is_finite() && *x >= 0.0)) {
             return Err(invalid(format!("{what}[{i}] is negative or not finite")));
@@ -1047,8 +1078,8 @@ fn forward<M: Model + ?Sized>(
         let pn = &mut est.p_pred[(k + 1) * nxx..(k + 2) * nxx];
         linalg::mul(phi, pf, &mut ws.t1[..nxx], nx, nx, nx);
         linalg::mul_bt(&ws.t1[..nxx], phi, pn, nx, nx, nx);
-        let var_u = &ws.var_u[class * nu..(class + 1) * nu];
-        linalg::mul_adat(gamma, var_u, &mut ws.t2[..nxx], nx, nu);
+        pr.noise.interval_input_var(&ws.var_u, k, &mut ws.var_k);
+        linalg::mul_adat(gamma, &ws.var_k, &mut ws.t2[..nxx], nx, nu);
         for (p, q) in pn.iter_mut().zip(&ws.t2[..nxx]) {
             *p += q;
         }

@@ -16,6 +16,7 @@ fn worst_error_deg(config: &JumpConfig) -> f64 {
         class: Vec::new(),
         input_std: vec![1e-9; 3],
         output_std: vec![1.0; 6],
+        input_extra_var: Vec::new(),
     };
     let constants: Vec<f64> = model.constants().iter().map(|c| c.default).collect();
     let problem = Problem {

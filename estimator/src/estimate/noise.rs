@@ -544,6 +544,7 @@ pub(super) fn layout<M: Model + ?Sized>(
         },
         input_std: vec![0.0; classes * nu],
         output_std: vec![0.0; classes * ny],
+        input_extra_var: Vec::new(),
     };
     let class_list: Vec<NoiseClass> = if classes == 1 {
         vec![NoiseClass::Track]

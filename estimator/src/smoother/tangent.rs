@@ -29,7 +29,11 @@
 //! DP_{k+1} = B + Bᵀ + Φ DP⁺ Φᵀ,  B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ
 //! ```
 //! The stages carry `δdk_i M` rather than `δdk_i`, with `M = [P⁺ Φᵀ; Q_u Γᵀ]` (and `[P⁺; 0]`
-//! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products.
+//! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products. `Q_u` is
+//! the interval's whole input variance, `σ_u² + q_k` with the extra variance `q_k` of an input
+//! that was not measured ([`Noise::input_extra_var`]); `q_k` does not depend on θ, so the
+//! noise parameters' own term `Γ DQ_u Γᵀ` is `Γ diag(2σ_u²) Γᵀ` along their direction, as
+//! without it.
 //!
 //! RTS (only if asked for):
 //! ```text
@@ -51,8 +55,8 @@ use telemark_models::{Model, Point, StepOutputs};
 
 use super::linalg::{self, mul, mul_add};
 use super::{
-    Estimate, NoiseDirections, Problem, SmootherError, all_finite, first_order, noise_classes,
-    prefers_step, stage_input,
+    Estimate, Noise, NoiseDirections, Problem, SmootherError, all_finite, first_order,
+    noise_classes, prefers_step, stage_input,
 };
 
 /// Receives the sensitivities of [`Tangent::run`], sample by sample.
@@ -75,6 +79,8 @@ pub(crate) struct Tangent {
     nt: usize,
     use_step: bool,
     var_u: Vec<f64>,
+    /// `Q_u` of one interval (`var_u` of its class plus its extra variance).
+    var_k: Vec<f64>,
     var_y: Vec<f64>,
     // Model evaluations.
     f: Vec<f64>,
@@ -225,6 +231,7 @@ impl Tangent {
         self.rows.resize(ny, 0);
         for (v, len) in [
             (&mut self.var_u, classes * nu),
+            (&mut self.var_k, nu),
             (&mut self.var_y, classes * ny),
             (&mut self.f, nx),
             (&mut self.fx, nx * nx),
@@ -328,7 +335,7 @@ impl Tangent {
             let u0 = &pr.u[k * nu..(k + 1) * nu];
             let u1 = &pr.u[(k + 1) * nu..(k + 2) * nu];
             let class = pr.noise.class_of(k);
-            self.project(est, k, class, backward);
+            self.project(est, k, pr.noise, backward);
             self.stage_tangents(model, est.x_filtered(k), u0, u1, pr, h)
                 .map_err(|what| SmootherError::NonFinite { what, k, t })?;
             self.predict(est, k, class, pr.noise_directions, backward);
@@ -537,7 +544,7 @@ impl Tangent {
     /// The products of `[DΦ DΓ]` the covariance recursion needs, so that the stage tangents
     /// carry `nc` columns instead of `nx + nu`: `M = [P⁺ Φᵀ; Q_u Γᵀ]` (then
     /// `[DΦ DΓ] M = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ`), with the backward pass also `[P⁺; 0]` (for `DΦ P⁺`).
-    fn project(&mut self, est: &Estimate, k: usize, class: usize, backward: bool) {
+    fn project(&mut self, est: &Estimate, k: usize, noise: &Noise, backward: bool) {
         let (nx, nu) = (self.nx, self.nu);
         let nc = if backward { 2 * nx } else { nx };
         self.nc = nc;
@@ -556,10 +563,11 @@ impl Tangent {
                 m[l * nc + nx..(l + 1) * nc].copy_from_slice(&pf[l * nx..(l + 1) * nx]);
             }
         }
-        let var_u = &self.var_u[class * nu..(class + 1) * nu];
+        // Q_u of the interval, with its extra variance (constant in θ, so only here).
+        noise.interval_input_var(&self.var_u, k, &mut self.var_k);
         for l in 0..nu {
             for j in 0..nx {
-                m[(nx + l) * nc + j] = var_u[l] * gamma[j * nu + l];
+                m[(nx + l) * nc + j] = self.var_k[l] * gamma[j * nu + l];
             }
         }
         // M_uᵀ

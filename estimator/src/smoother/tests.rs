@@ -400,8 +400,21 @@ fn linear_data() -> Data {
             class: Vec::new(),
             input_std: vec![0.3, 0.2],
             output_std: vec![0.1, 0.2, 0.15],
+            input_extra_var: linear_extra_var(n),
         },
     }
+}
+
+/// Extra input variance on a few intervals of the linear data (as over a bridged gap): both
+/// inputs on intervals 7-10, the second also on 16.
+fn linear_extra_var(n: usize) -> Vec<f64> {
+    let mut extra = vec![0.0; 2 * n];
+    for k in 7..=10 {
+        extra[2 * k] = 0.4 + 0.1 * k as f64;
+        extra[2 * k + 1] = 0.25;
+    }
+    extra[2 * 16 + 1] = 0.8;
+    extra
 }
 
 fn mat(v: &[f64], r: usize, c: usize) -> DMatrix<f64> {
@@ -447,7 +460,7 @@ fn linear_transitions(d: &Data) -> Vec<(DMatrix<f64>, DVector<f64>, DMatrix<f64>
             }
             let su = DMatrix::from_diagonal(&DVector::from_iterator(
                 2,
-                d.noise.input_std.iter().map(|s| s * s),
+                (0..2).map(|j| d.noise.input_std[j].powi(2) + d.noise.input_extra_var[2 * k + j]),
             ));
             let q = &gamma * su * gamma.transpose();
             (phi, f0, q)
@@ -774,6 +787,7 @@ fn smoother_wraps_angle_residuals_only() {
             class: Vec::new(),
             input_std: vec![0.01, 0.01],
             output_std: vec![0.05, 1.0, 1.0],
+            input_extra_var: Vec::new(),
         },
     };
     let mut sm = Smoother::new();
@@ -805,6 +819,7 @@ fn smoother_reports_non_finite_model_evaluations() {
             class: Vec::new(),
             input_std: vec![1e-3],
             output_std: vec![0.1],
+            input_extra_var: Vec::new(),
         },
     };
     let mut sm = Smoother::new();
@@ -877,6 +892,7 @@ fn smoother_stores_consistent_per_sample_quantities() {
             class: Vec::new(),
             input_std: vec![0.05, 0.2],
             output_std: vec![0.02, 1.0, 1.0],
+            input_extra_var: Vec::new(),
         },
     };
     let mut sm = Smoother::new();
@@ -1003,6 +1019,7 @@ fn smoother_workspace_reuse_is_identical_and_does_not_reallocate() {
             class: Vec::new(),
             input_std: vec![0.1],
             output_std: vec![0.1],
+            input_extra_var: Vec::new(),
         },
     };
     sm.run(&W(Rotor), &other.problem()).unwrap();
