@@ -42,6 +42,7 @@
 //! differences re-running the smoother with perturbed θ, behind one internal interface
 //! (`sensitivity::Engine`) that hands them to the costs sample by sample.
 
+pub mod bridge;
 mod calibration;
 mod consistency;
 mod measure;
@@ -60,6 +61,7 @@ use crate::phases::PhaseTimes;
 use crate::sim::SimulatedJump;
 use crate::smoother::{Measurements, SmootherError};
 
+pub use bridge::{BridgedRun, Prediction, UnknownKind};
 pub use consistency::{BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile};
 pub use measure::{build_measurements, prepare};
 pub use noise::{
@@ -200,6 +202,10 @@ pub struct Channel {
     pub name: String,
     /// One value per sample; `NaN` marks a missing measurement (inputs must be complete).
     pub values: Vec<f64>,
+    /// Per sample, whether the reading is saturated (clipped at the sensor's range), for an
+    /// input: its value is then unknown beyond the clipped reading (see [`bridge`]). Empty:
+    /// none.
+    pub saturated: Vec<bool>,
 }
 
 /// A recording: sample times and named channels (inputs and measured outputs).
@@ -224,7 +230,17 @@ impl Recording {
         self.channels.push(Channel {
             name: name.to_owned(),
             values,
+            saturated: Vec::new(),
         });
+        self
+    }
+
+    /// Marks the saturated samples of a channel (one flag per sample); no-op for a channel the
+    /// recording does not have.
+    pub fn with_saturated(mut self, name: &str, saturated: Vec<bool>) -> Self {
+        if let Some(c) = self.channels.iter_mut().find(|c| c.name == name) {
+            c.saturated = saturated;
+        }
         self
     }
 
@@ -256,6 +272,21 @@ impl Recording {
                 &format!("mag_{axis}"),
                 jump.mag.iter().map(|v| v[i]).collect(),
             );
+        }
+        r
+    }
+}
+
+impl Recording {
+    /// A flawed simulated recording ([`crate::sim::with_flaws`]) as [`Recording::from_simulated`]
+    /// gives its kept samples, the clipped gyro readings marked saturated.
+    pub fn from_flawed(flawed: &crate::sim::FlawedJump) -> Self {
+        let mut r = Self::from_simulated(&flawed.recording);
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            let saturated: Vec<bool> = flawed.clipped.iter().map(|c| c[i]).collect();
+            if saturated.contains(&true) {
+                r = r.with_saturated(&format!("gyro_{axis}"), saturated);
+            }
         }
         r
     }
@@ -339,7 +370,14 @@ pub struct Settings {
     /// iterations and a relative cost tolerance of 1e-9.
     pub lm: lm::Settings,
     pub cramer_rao: CramerRaoSettings,
+    /// The longest gap that is bridged, s of missing time (see [`bridge`]). Default
+    /// [`DEFAULT_MAX_GAP`].
+    pub max_gap: f64,
 }
+
+/// The default of [`Settings::max_gap`], s: the longest gaps of the tests of issue 15, in which
+/// the bridged σ was measured honest (README, "Real recordings").
+pub const DEFAULT_MAX_GAP: f64 = 0.5;
 
 impl Default for Settings {
     fn default() -> Self {
@@ -355,6 +393,7 @@ impl Default for Settings {
                 ..lm::Settings::default()
             },
             cramer_rao: CramerRaoSettings::default(),
+            max_gap: DEFAULT_MAX_GAP,
         }
     }
 }
@@ -376,6 +415,26 @@ pub enum EstimateError {
     UnknownName { what: &'static str, name: String },
     #[error("invalid {what}: {why}")]
     Invalid { what: &'static str, why: String },
+    #[error(
+        "the samples from {from:.3} s to {to:.3} s are {missing:.2} s apart beyond the sampling \
+         step, more than the {max:.2} s a gap may last to be bridged"
+    )]
+    Gap {
+        from: f64,
+        to: f64,
+        /// Time without samples, s.
+        missing: f64,
+        max: f64,
+    },
+    #[error(
+        "{unknown} of the {samples} samples of input `{input}` are unknown (lost or saturated): \
+         more than a tenth, too little of the motion is measured for an estimate"
+    )]
+    TooManyUnknown {
+        input: String,
+        unknown: usize,
+        samples: usize,
+    },
     #[error("smoother failed at the initial guess: {0}")]
     Smoother(#[from] SmootherError),
     #[error("optimisation could not start: {0}")]
@@ -400,6 +459,10 @@ pub struct Setup {
     pub noise: NoiseLayout,
     /// Number of states (θ starts with them).
     pub nx: usize,
+    /// Per sample of `time`, whether it was recorded (`false`: inserted to bridge a gap).
+    pub recorded: Vec<bool>,
+    /// The runs of unknown inputs, bridged (see [`bridge`]).
+    pub bridged: Vec<BridgedRun>,
     pub warnings: Vec<String>,
 }
 
@@ -452,6 +515,10 @@ pub struct MlEstimate {
     pub nx: usize,
     /// The noise classes and parameters the estimate was made with.
     pub noise_layout: NoiseLayout,
+    /// Per sample of `time`, whether it was recorded (`false`: inserted to bridge a gap).
+    pub recorded: Vec<bool>,
+    /// The runs of unknown inputs, bridged (see [`bridge`]).
+    pub bridged: Vec<BridgedRun>,
     pub warnings: Vec<String>,
 }
 
@@ -732,6 +799,8 @@ pub fn run<M: Model + ?Sized>(
         achievable_std,
         nx: setup.nx,
         noise_layout: setup.noise.clone(),
+        recorded: setup.recorded.clone(),
+        bridged: setup.bridged.clone(),
         warnings,
     })
 }

@@ -11,6 +11,7 @@
 
 mod accel;
 mod curve;
+mod flaws;
 #[cfg(test)]
 mod tests;
 mod transition;
@@ -25,6 +26,7 @@ use rand_distr::StandardNormal;
 use crate::phases::PhaseTimes;
 use accel::Glide;
 use curve::{Channel, Knots, Wobble};
+pub use flaws::{ANOMALY_RAMP, Anomaly, Clip, FlawedJump, Flaws, with_flaws};
 pub use transition::TransitionShape;
 
 /// Gravity the accelerometer model uses, m/s².
@@ -457,6 +459,8 @@ pub struct SimulatedJump {
     /// The true sensor errors (equal to `config.errors`).
     pub errors: SensorErrors,
     pub phases: PhaseTimes,
+    /// The stop turn after the outrun, `(start, end)`, s.
+    pub stop_turn: (f64, f64),
     /// s, starting at 0.
     pub time: Vec<f64>,
     /// True `[roll, pitch, yaw]`, rad; yaw relative to the hill axis and not wrapped.
@@ -495,6 +499,7 @@ pub fn simulate(config: &JumpConfig) -> Result<SimulatedJump, ConfigError> {
         config: config.clone(),
         errors: *e,
         phases: phases.clone(),
+        stop_turn: (plan.outrun_end, plan.turn_end),
         time: Vec::with_capacity(n),
         attitude: Vec::with_capacity(n),
         body_rate: Vec::with_capacity(n),

@@ -2,6 +2,7 @@
 
 use telemark_models::{Model, Point};
 
+use super::bridge::{BridgedRun, UnknownKind, bridge};
 use super::calibration::{ellipsoid_guess, find_vector_sensor};
 use super::noise::{self, NoiseData, NoiseMode, PSEUDO, classify};
 use super::{
@@ -237,6 +238,7 @@ fn states_and_parameters<M: Model + ?Sized>(
     phases: &Phases,
     hill: &HillGeometry,
     (inputs, constants, measurements): (&[f64], &[f64], &Measurements),
+    known: &[bool],
     warnings: &mut Vec<String>,
 ) -> Theta {
     let (nx, nu) = (model.nx(), model.nu());
@@ -268,7 +270,7 @@ fn states_and_parameters<M: Model + ?Sized>(
     let mut sum = vec![0.0; nu];
     let mut count = 0usize;
     for (k, &t) in recording.time.iter().enumerate() {
-        if phases.static_windows.iter().any(|&(a, b)| t >= a && t <= b) {
+        if known[k] && phases.static_windows.iter().any(|&(a, b)| t >= a && t <= b) {
             for (s, v) in sum.iter_mut().zip(&inputs[k * nu..(k + 1) * nu]) {
                 *s += v;
             }
@@ -372,6 +374,51 @@ fn apply_overrides(
     Ok(())
 }
 
+/// One sentence on what was bridged, if anything: the gaps, and per input its saturated samples.
+fn bridged_note<M: Model + ?Sized>(model: &M, runs: &[BridgedRun]) -> Option<String> {
+    if runs.is_empty() {
+        return None;
+    }
+    let mut parts = Vec::new();
+    // A gap is one run per input: count it once, by its first input.
+    let gaps: Vec<&BridgedRun> = runs
+        .iter()
+        .filter(|r| r.kind == UnknownKind::Gap && r.input == 0)
+        .collect();
+    if let Some(longest) = gaps
+        .iter()
+        .max_by(|a, b| (a.end - a.start).total_cmp(&(b.end - b.start)))
+    {
+        parts.push(format!(
+            "{} gap{} (the longest {:.2} s, from {:.2} s)",
+            gaps.len(),
+            if gaps.len() == 1 { "" } else { "s" },
+            longest.end - longest.start,
+            longest.start
+        ));
+    }
+    for (j, input) in model.inputs().iter().enumerate() {
+        let saturated: Vec<&BridgedRun> = runs
+            .iter()
+            .filter(|r| r.kind == UnknownKind::Saturated && r.input == j)
+            .collect();
+        if !saturated.is_empty() {
+            let samples: usize = saturated.iter().map(|r| r.unknown()).sum();
+            parts.push(format!(
+                "{samples} saturated samples of {} in {} run{}",
+                input.name,
+                saturated.len(),
+                if saturated.len() == 1 { "" } else { "s" }
+            ));
+        }
+    }
+    Some(format!(
+        "bridged {}: the inputs there are predicted and the attitude σ is inflated for what \
+         they do not tell",
+        parts.join(", ")
+    ))
+}
+
 /// Prepares θ, bounds, initial guess, measurements and the noise (see the module docs).
 /// `constants` are overrides by name of the model's constant defaults.
 pub fn prepare<M: Model + ?Sized>(
@@ -391,9 +438,18 @@ pub fn prepare<M: Model + ?Sized>(
     }
     check_phases(phases)?;
     let mut warnings = Vec::new();
+    let bridged = bridge(model, recording, settings.max_gap)?;
+    warnings.extend(bridged_note(model, &bridged.runs));
+    let recording = &bridged.recording;
     let inputs = read_inputs(model, recording)?;
     let c = read_constants(model, constants)?;
-    let measurements = build_measurements(model, recording, phases, hill)?;
+    let mut measurements = build_measurements(model, recording, phases, hill)?;
+    // Nothing is measured on a sample inserted into a gap, the pseudo attitude included.
+    for k in (0..recording.len()).filter(|&k| !bridged.recorded[k]) {
+        for i in 0..model.ny() {
+            measurements.unset(k, i);
+        }
+    }
     if PSEUDO
         .iter()
         .all(|name| !model.outputs().iter().any(|o| o.name == *name))
@@ -407,6 +463,7 @@ pub fn prepare<M: Model + ?Sized>(
         phases,
         hill,
         (&inputs, &c, &measurements),
+        &bridged.known,
         &mut warnings,
     );
     let noise_first = theta.names.len();
@@ -424,10 +481,12 @@ pub fn prepare<M: Model + ?Sized>(
             inputs: &inputs,
             measurements: &measurements,
             class_of: classify(&recording.time, phases),
+            known: &bridged.known,
         },
         noise_settings,
         noise_first,
     )?;
+    noise.base.input_extra_var = bridged.extra_var;
     if settings.mode != CostMode::Pem && !noise.parameters.is_empty() {
         // The residual costs cannot identify a noise level.
         noise.freeze();
@@ -460,6 +519,8 @@ pub fn prepare<M: Model + ?Sized>(
         constants: c,
         noise,
         nx,
+        recorded: bridged.recorded,
+        bridged: bridged.runs,
         warnings,
     })
 }

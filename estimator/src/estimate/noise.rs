@@ -480,6 +480,8 @@ pub(super) struct NoiseData<'a> {
     pub inputs: &'a [f64],
     pub measurements: &'a Measurements,
     pub class_of: Vec<NoiseClass>,
+    /// Per sample, whether every input was measured (not bridged): only those show its noise.
+    pub known: &'a [bool],
 }
 
 /// Which classes have a parameter of their own, and which borrow a neighbour's: classes with
@@ -599,7 +601,7 @@ pub(super) fn layout<M: Model + ?Sized>(
                     white_noise_std(
                         data.time,
                         |k| data.inputs[k * nu + j],
-                        |k| covered.contains(&class_of[k]),
+                        |k| data.known[k] && covered.contains(&class_of[k]),
                     )
                 })
                 .collect();
@@ -627,7 +629,7 @@ pub(super) fn layout<M: Model + ?Sized>(
                 data.time,
                 members.len(),
                 |c, k| data.inputs[k * nu + members[c]],
-                |k| covered.contains(&class_of[k]),
+                |k| data.known[k] && covered.contains(&class_of[k]),
                 guess,
             );
             let a = result.parameters.len();

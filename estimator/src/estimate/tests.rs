@@ -38,6 +38,37 @@ impl Case {
         Self::new(&c)
     }
 
+    /// [`Case::light`] with lost samples (a gap in the in-run, one in the flight, 1 % single
+    /// samples) and the gyro clipped on the stop turn at 80 % of its largest true rate there:
+    /// every kind of bridged interval.
+    fn light_flawed(side: Side, seed: u64) -> Self {
+        let mut case = Self::light(side, seed);
+        let jump = &case.jump;
+        let p = &jump.phases;
+        let (from, to) = jump.stop_turn;
+        let largest = (0..jump.time.len())
+            .filter(|&k| jump.time[k] >= from && jump.time[k] < to)
+            .flat_map(|k| jump.body_rate[k].map(f64::abs))
+            .fold(0.0, f64::max);
+        let flaws = crate::sim::Flaws {
+            gaps: vec![
+                (p.inrun_start + 1.0, p.inrun_start + 1.3),
+                (p.takeoff + 0.6, p.takeoff + 0.9),
+            ],
+            drop_probability: 0.01,
+            clip: Some(crate::sim::Clip {
+                limit: 0.8 * largest,
+                from,
+                to,
+            }),
+            seed,
+            ..Default::default()
+        };
+        let flawed = crate::sim::with_flaws(jump, &flaws);
+        case.recording = Recording::from_flawed(&flawed);
+        case
+    }
+
     fn setup(&self, settings: &Settings) -> Setup {
         prepare(
             &SkiEuler,
@@ -581,6 +612,23 @@ fn analytic_sensitivities_equal_central_differences_on_both_skis() {
     }
 }
 
+/// The same on a recording with bridged gaps and saturated samples: the extra input variance
+/// of their intervals is carried exactly.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn analytic_sensitivities_equal_central_differences_across_bridged_gaps() {
+    let case = Case::light_flawed(Side::Left, 27);
+    let setup = case.setup(&Settings::default());
+    let kinds: Vec<UnknownKind> = setup.bridged.iter().map(|r| r.kind).collect();
+    assert!(
+        kinds.contains(&UnknownKind::Gap) && kinds.contains(&UnknownKind::Saturated),
+        "{kinds:?}"
+    );
+    assert!(setup.noise.base.input_extra_var.iter().any(|v| *v > 0.0));
+    let theta = with_noise(&setup, near_truth(&case));
+    analytic_matches_central(&SkiEuler, &setup, &theta, "bridged");
+}
+
 #[test]
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn analytic_sensitivities_of_the_quaternion_model_equal_central_differences() {
@@ -614,6 +662,8 @@ fn analytic_sensitivities_of_the_quaternion_model_equal_central_differences() {
 fn analytic_gradient_of_each_cost_equals_central_difference_of_the_cost() {
     let case = Case::light(Side::Right, 24);
     assert_gradient_matches_cost_differences(&case, Sensitivities::Analytic, 2e-5, 1e-8);
+    let bridged = Case::light_flawed(Side::Right, 28);
+    assert_gradient_matches_cost_differences(&bridged, Sensitivities::Analytic, 2e-5, 1e-8);
 }
 
 #[test]
