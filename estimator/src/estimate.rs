@@ -45,9 +45,12 @@
 pub mod bridge;
 mod calibration;
 mod consistency;
+mod fit;
 mod measure;
 mod noise;
 mod objective;
+mod restart;
+pub mod robust;
 mod sensitivity;
 #[cfg(test)]
 mod tests;
@@ -62,13 +65,17 @@ use crate::sim::SimulatedJump;
 use crate::smoother::{Measurements, SmootherError};
 
 pub use bridge::{BridgedRun, Prediction, UnknownKind};
-pub use consistency::{BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile};
+pub use consistency::{
+    BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile, chi2_survival,
+    chi2_upper_quantile,
+};
 pub use measure::{build_measurements, prepare};
 pub use noise::{
     MIN_CLASS_SAMPLES, NoiseClass, NoiseLayout, NoiseMode, NoiseParameter, NoiseSettings,
     NoiseTarget, PerClass, classify,
 };
 pub(crate) use objective::MlObjective;
+pub use robust::Disturbance;
 
 /// The cost of a prepared [`Setup`] in one [`CostMode`], with its gradient and information from
 /// one [`Sensitivities`] scheme: exactly what [`run`]'s optimiser evaluates, for benchmarks,
@@ -519,7 +526,25 @@ pub struct MlEstimate {
     pub recorded: Vec<bool>,
     /// The runs of unknown inputs, bridged (see [`bridge`]).
     pub bridged: Vec<BridgedRun>,
+    /// The stretches whose sensor readings were excluded as disturbances (see [`robust`]), for
+    /// the outputs to list and show.
+    pub disturbances: Vec<Disturbance>,
+    /// The starts that were fitted, in order (one unless the first did not explain the data).
+    pub starts: Vec<Start>,
     pub warnings: Vec<String>,
+}
+
+/// One start of the estimation and where its fit ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// Where it started from, in words (`the initial guess`, …).
+    pub label: String,
+    pub cost: f64,
+    pub iterations: usize,
+    /// Why its fit does not explain the data, if it does not.
+    pub unexplained: Option<String>,
+    /// Its fit is the estimate.
+    pub kept: bool,
 }
 
 /// An estimated noise σ, from its `η = ln σ` in θ.
@@ -584,16 +609,19 @@ impl MlEstimate {
 /// the truth gives tens to hundreds; 4 means residuals twice their predicted σ on average.
 pub const MAX_INNOVATION_CONSISTENCY: f64 = 4.0;
 
-/// Above this ratio of an estimated measurement noise σ to the white noise of the same channel
-/// (its initial guess, from second differences) the residuals are not white noise but a misfit:
-/// with the noise estimated, a local minimum or an unmodelled disturbance shows as an inflated
-/// measurement noise rather than as large normalised innovations (1.0 ± 0.05 at a good fit on
-/// simulated jumps, 5-40 at a local minimum).
+/// Above this ratio of an estimated noise σ to the white noise of the same channel (its
+/// initial guess, from the readings' own sample-to-sample spread) the residuals are not white
+/// noise but a misfit: with the noise estimated, a local minimum or an unmodelled disturbance
+/// shows as an inflated noise rather than as large normalised innovations — of the
+/// magnetometer (1.0 ± 0.05 at a good fit on simulated jumps, 5-40 at a local minimum), or of
+/// the gyro, whose process noise lets the attitude follow a disturbance (11× under a 33 µT
+/// anomaly that was not excluded, at most 1.2× on clean simulated jumps).
 pub const MAX_NOISE_INFLATION: f64 = 3.0;
 
 /// Whether a fit explains the data (`None`) or why not: with fixed noise the mean normalised
 /// innovation squared is at most [`MAX_INNOVATION_CONSISTENCY`]; with estimated noise every
-/// measured output's σ is at most [`MAX_NOISE_INFLATION`] times its white noise.
+/// sensor's σ (gyro per class, magnetometer per axis) is at most [`MAX_NOISE_INFLATION`] times
+/// its white noise.
 pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency) -> Option<String> {
     let overall = consistency.overall();
     if overall > MAX_INNOVATION_CONSISTENCY {
@@ -605,7 +633,7 @@ pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency)
         .parameters
         .iter()
         .enumerate()
-        .filter(|(_, p)| matches!(p.target, NoiseTarget::Output { .. }))
+        .filter(|(_, p)| !matches!(p.target, NoiseTarget::Pseudo { .. }))
         .map(|(a, p)| (p, theta[layout.first + a].exp() / p.guess))
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
     (worst.1 > MAX_NOISE_INFLATION).then(|| {
@@ -621,240 +649,86 @@ impl Setup {
     /// The same estimation with every noise σ fixed at its initial guess: θ without the noise
     /// parameters.
     pub fn with_noise_fixed(&self) -> Setup {
+        self.with_noise_fixed_at(&self.theta0)
+    }
+
+    /// The same estimation with every noise σ fixed at its value in `theta`, which also gives
+    /// the initial guess of the other parameters: θ without the noise parameters.
+    pub fn with_noise_fixed_at(&self, theta: &[f64]) -> Setup {
         let keep = self.noise.first;
         let mut fixed = self.clone();
         fixed.names.truncate(keep);
         fixed.units.truncate(keep);
-        fixed.theta0.truncate(keep);
+        fixed.theta0 = theta[..keep].to_vec();
         fixed.bounds.lower.truncate(keep);
         fixed.bounds.upper.truncate(keep);
-        fixed.noise.base = self.noise.noise_at(&self.theta0);
+        fixed.noise.base = self.noise.noise_at(theta);
         fixed.noise.freeze();
         fixed
     }
-}
 
-/// With noise parameters the optimiser also stops when the decrease is statistically nothing
-/// (see [`lm::Settings::decrease_tolerance`]): near the optimum a variance converges linearly
-/// under Gauss-Newton, so the relative tolerance alone spends iterations on decreases of 1e-5.
-const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
-
-/// Minimises the cost of `setup` from `theta0`.
-fn minimize<'a, M: Model + ?Sized>(
-    model: &'a M,
-    setup: &'a Setup,
-    theta0: &[f64],
-    settings: &Settings,
-) -> Result<(lm::Fit, MlObjective<'a, M>), EstimateError> {
-    let mut obj = MlObjective::new(model, setup, settings.mode, settings.sensitivities);
-    match lm::minimize(&mut obj, theta0, &setup.bounds, &settings.lm) {
-        Ok(fit) => Ok((fit, obj)),
-        Err(lm::LmError::NonFiniteStart) => {
-            // Report the smoother's own error if it is the cause.
-            obj.check_at(theta0)?;
-            Err(EstimateError::Optimiser(
-                "cost or derivatives at the initial guess are non-finite".into(),
-            ))
+    /// The same estimation without the readings of `outputs` (a bit set) on the samples
+    /// `excluded` flags.
+    pub fn without_readings(&self, excluded: &[bool], outputs: u64) -> Setup {
+        let mut s = self.clone();
+        for k in (0..excluded.len()).filter(|&k| excluded[k]) {
+            for i in (0..s.measurements.ny()).filter(|i| outputs >> i & 1 == 1) {
+                s.measurements.unset(k, i);
+            }
         }
-        Err(e) => Err(EstimateError::Optimiser(e.to_string())),
+        s
     }
 }
 
 /// Runs the maximum-likelihood estimation of a prepared [`Setup`].
 ///
-/// With noise parameters, the fit has two stages: first the other parameters with the noise
-/// at its initial guess (the sensors' white noise), then all of them from there. Far from the
-/// optimum the likelihood would otherwise explain the misfit by noise: one step inflates it by
-/// up to 100×, and a variance coming down from above moves by at most ½ in `ln σ` per
-/// Gauss-Newton step, which cost 10-20 iterations on jumps that take 5 with the noise fixed.
+/// Each start is fitted in two stages ([`fit::two_stage`]: the noise fixed at its guess first),
+/// and the readings of magnetic disturbances are excluded by iterated gating
+/// ([`robust`]). A fit that does not explain the data ([`explained`]) is most often a local
+/// minimum from a poor magnetometer guess, so further starts are tried ([`restart`]) until one
+/// explains it; the kept fit is the one that explains the data, or if none does the one with
+/// the lowest cost on the readings all of them kept, reported as not converged. The warnings
+/// say what was tried.
 pub fn run<M: Model + ?Sized>(
     model: &M,
     setup: &Setup,
     settings: &Settings,
 ) -> Result<MlEstimate, EstimateError> {
-    let mut start = setup.theta0.clone();
-    let mut first_log = Vec::new();
-    let (mut first_iterations, mut first_evaluations) = (0, 0);
-    let mut settings = settings.clone();
-    if !setup.noise.parameters.is_empty() {
-        settings.lm.decrease_tolerance =
-            settings.lm.decrease_tolerance.max(NOISE_DECREASE_TOLERANCE);
-        let fixed = setup.with_noise_fixed();
-        let (fit, mut obj) = minimize(model, &fixed, &fixed.theta0, &settings)?;
-        start[..fit.theta.len()].copy_from_slice(&fit.theta);
-        // The pseudo attitude's σ has no guess from the readings; the innovations of the first
-        // stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
-        for (a, p) in setup.noise.parameters.iter().enumerate() {
-            if let NoiseTarget::Pseudo { outputs } = &p.target
-                && let Some(var) = obj.measurement_variance_by_moments(&fit.theta, outputs)?
-            {
-                let i = setup.noise.first + a;
-                let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
-                start[i] = if var > 0.0 {
-                    (0.5 * var.ln()).clamp(lo, hi)
-                } else {
-                    lo
-                };
+    let settings = &fit::fit_settings(setup, settings);
+    let first = fit::robust_fit(
+        model,
+        setup,
+        &setup.theta0,
+        settings,
+        "the initial guess".to_owned(),
+    )?;
+    let mut tried = vec![first];
+    let mut notes = Vec::new();
+    if tried[0].unexplained.is_some() {
+        for (label, start) in restart::starts(model, setup, &mut notes) {
+            match fit::robust_fit(model, setup, &start, settings, label.clone()) {
+                Ok(c) => {
+                    let done = c.unexplained.is_none();
+                    tried.push(c);
+                    if done {
+                        break;
+                    }
+                }
+                Err(e) => notes.push(format!("the start from {label} failed: {e}")),
             }
         }
-        first_iterations = fit.iterations;
-        first_evaluations = fit.evaluations;
-        first_log = fit.log;
     }
-    // The iteration and evaluation limits hold for both stages together.
-    settings.lm.max_iterations = settings.lm.max_iterations.saturating_sub(first_iterations);
-    settings.lm.max_evaluations = settings
-        .lm
-        .max_evaluations
-        .saturating_sub(first_evaluations);
-    let settings = &settings;
-    let (mut fit, mut obj) = minimize(model, setup, &start, settings)?;
-    fit.iterations += first_iterations;
-    fit.evaluations += first_evaluations;
-    if !first_log.is_empty() {
-        let full = setup.theta0.len();
-        for record in &mut first_log {
-            if !record.step.is_empty() {
-                record.step.resize(full, 0.0);
-            }
-        }
-        first_log.append(&mut fit.log);
-        fit.log = first_log;
+    let kept = restart::choose(model, setup, &tried, settings)?;
+    if tried.len() > 1 {
+        notes.push(restart::note(&tried, kept));
     }
-    let cr = fit.cramer_rao(&setup.bounds, &settings.cramer_rao);
-    let n = fit.theta.len();
-    let at_bound = setup.bounds.at_bound(&fit.theta);
-    let (sigma, relative_sigma, correlated) = match &cr {
-        Ok(c) => {
-            let mut corr = vec![false; n];
-            for p in &c.correlated_pairs {
-                corr[p.i] = true;
-                corr[p.j] = true;
-            }
-            (c.sigma.clone(), c.relative_sigma.clone(), corr)
-        }
-        Err(_) => (vec![None; n], vec![None; n], vec![false; n]),
-    };
-    let cov: Vec<f64> = match &cr {
-        Ok(c) => c
-            .covariance
-            .iter()
-            .map(|v| if v.is_finite() { *v } else { 0.0 })
-            .collect(),
-        Err(_) => vec![0.0; n * n],
-    };
-    let (states, state_std, achievable_std) = obj.trajectory(&fit.theta, &cov)?;
-    let consistency = consistency_at(model, &mut obj, &fit.theta, setup)?;
-    let unexplained = explained(&fit.theta, &setup.noise, &consistency);
-    let mut warnings = setup.warnings.clone();
-    warnings.extend(consistency.warnings());
-    if let Some(why) = &unexplained {
-        warnings.push(format!(
-            "{why}: the estimate has not explained the data, most likely a local minimum from a \
-             poor initial guess, or the recording does not fit the model (magnetic disturbance, \
-             wrong hill or phases); it is not reported as converged"
-        ));
-    }
-    if let Err(e) = &cr {
-        warnings.push(format!("no Cramér-Rao bounds: {e}"));
-    }
-    if !fit.converged {
-        warnings.push(format!("not converged: {}", fit.status));
-    }
-    let relative_sigma = relative_sigma
+    let starts = tried
         .iter()
         .enumerate()
-        .map(|(i, r)| {
-            // A noise parameter's σ_η already is the relative σ of its σ.
-            if setup.noise.range().contains(&i) {
-                sigma[i]
-            } else {
-                *r
-            }
-        })
+        .map(|(i, c)| c.summary(i == kept))
         .collect();
-    Ok(MlEstimate {
-        mode: settings.mode,
-        names: setup.names.clone(),
-        units: setup.units.clone(),
-        theta0: setup.theta0.clone(),
-        bounds: setup.bounds.clone(),
-        sigma,
-        relative_sigma,
-        at_bound,
-        correlated,
-        cramer_rao: cr,
-        converged: fit.converged && unexplained.is_none(),
-        status: fit.status,
-        consistency,
-        unexplained,
-        iterations: fit.iterations,
-        evaluations: fit.evaluations,
-        cost: fit.cost,
-        log: fit.log,
-        theta: fit.theta,
-        time: setup.time.clone(),
-        states,
-        state_std,
-        achievable_std,
-        nx: setup.nx,
-        noise_layout: setup.noise.clone(),
-        recorded: setup.recorded.clone(),
-        bridged: setup.bridged.clone(),
-        warnings,
-    })
-}
-
-/// The consistency check at θ (see [`consistency`]): the measured outputs per noise class, the
-/// pseudo attitude on its own.
-fn consistency_at<M: Model + ?Sized>(
-    model: &M,
-    obj: &mut MlObjective<M>,
-    theta: &[f64],
-    setup: &Setup,
-) -> Result<Consistency, EstimateError> {
-    let pseudo = model
-        .outputs()
-        .iter()
-        .enumerate()
-        .filter(|(_, o)| noise::PSEUDO.contains(&o.name))
-        .fold(0u64, |m, (i, _)| m | 1 << i);
-    let all = if model.ny() >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << model.ny()) - 1
-    };
-    let class_of = &setup.noise.class_of;
-    let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
-    let sensors =
-        obj.normalised_innovations(theta, all & !pseudo, &index, NoiseClass::ALL.len())?;
-    let mut samples = [0usize; 4];
-    for (k, c) in class_of.iter().enumerate() {
-        if setup.measurements.mask(k) & !pseudo != 0 {
-            samples[c.index()] += 1;
-        }
-    }
-    let pseudo_samples = (0..class_of.len())
-        .filter(|&k| setup.measurements.mask(k) & pseudo != 0)
-        .count();
-    let zeros = vec![0; class_of.len()];
-    let pseudo_sum = obj.normalised_innovations(theta, pseudo, &zeros, 1)?[0];
-    Ok(Consistency {
-        classes: NoiseClass::ALL
-            .into_iter()
-            .zip(sensors)
-            .filter(|(_, (_, dof))| *dof > 0)
-            .map(|(c, (nis, dof))| ClassConsistency::new(c, samples[c.index()], nis, dof))
-            .collect(),
-        pseudo: (pseudo_sum.1 > 0).then(|| {
-            ClassConsistency::new(
-                NoiseClass::Track,
-                pseudo_samples,
-                pseudo_sum.0,
-                pseudo_sum.1,
-            )
-        }),
-    })
+    let kept = tried.swap_remove(kept);
+    fit::finish(model, setup, kept, starts, notes, settings)
 }
 
 /// What the data of a setup allow at a given θ (typically the truth of a simulation): the

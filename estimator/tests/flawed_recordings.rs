@@ -249,3 +249,139 @@ fn explore_clip() {
         zs.iter().map(|z| z * z).sum::<f64>() / zs.len() as f64
     );
 }
+
+/// A 10-40 µT anomaly for 0.5-3 s on the in-run or after the landing, in a random direction.
+fn anomaly_flaws(jump: &sim::SimulatedJump, seed: u64) -> Flaws {
+    let mut rng = StdRng::seed_from_u64(seed ^ 0xa40);
+    let p = &jump.phases;
+    let duration = rng.random_range(0.5..3.0);
+    let start = if rng.random_bool(0.5) {
+        rng.random_range(p.inrun_start..(p.takeoff - duration).max(p.inrun_start + 0.01))
+    } else {
+        rng.random_range(p.landing..p.landing + 4.0)
+    };
+    let magnitude = rng.random_range(10.0..40.0);
+    let dir: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+    let norm = dir.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Flaws {
+        anomalies: vec![sim::Anomaly {
+            start,
+            duration,
+            field: dir.map(|v| magnitude * v / norm),
+        }],
+        ..Flaws::default()
+    }
+}
+
+#[test]
+#[ignore = "exploration"]
+fn explore_anomaly() {
+    let seeds: Vec<u64> = std::env::var("SEEDS")
+        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
+        .unwrap_or((1..=10).collect());
+    for seed in seeds {
+        for side in [Side::Left, Side::Right] {
+            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
+            let flaws = anomaly_flaws(&jump, seed);
+            let flawed = sim::with_flaws(&jump, &flaws);
+            let r = estimate_flawed(&jump, &flawed, &Settings::default());
+            let ratios = error_ratios(&jump, &r);
+            let worst = ratios.iter().copied().fold(0.0, f64::max);
+            let (z, name) = worst_parameter_z(&jump, &r);
+            let a = flaws.anomalies[0];
+            let disturbed: Vec<usize> = (0..jump.time.len())
+                .filter(|&k| {
+                    flawed.disturbance[k]
+                        .iter()
+                        .map(|v| v * v)
+                        .sum::<f64>()
+                        .sqrt()
+                        > 3.0
+                })
+                .collect();
+            let flagged: Vec<bool> = {
+                let mut f = vec![false; r.time.len()];
+                for d in &r.disturbances {
+                    for k in d.first..=d.last {
+                        f[k] = true;
+                    }
+                }
+                f
+            };
+            let caught = disturbed.iter().filter(|&&k| flagged[k]).count();
+            let false_flags = (0..r.time.len())
+                .filter(|&k| {
+                    flagged[k]
+                        && flawed.disturbance[k]
+                            .iter()
+                            .map(|v| v * v)
+                            .sum::<f64>()
+                            .sqrt()
+                            < 0.5
+                })
+                .count();
+            println!(
+                "seed {seed} {side:?}: {:.0} µT {:.2}-{:.2} s: conv {} it {} z {z:.2} ({name}) att {worst:.2}; disturbed>3µT {} caught {caught}, false flags {false_flags}; stretches {:?}",
+                a.field.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                a.start,
+                a.start + a.duration,
+                r.converged,
+                r.iterations,
+                disturbed.len(),
+                r.disturbances
+                    .iter()
+                    .map(|d| format!("{:.2}-{:.2}", d.start, d.end))
+                    .collect::<Vec<_>>()
+            );
+        }
+    }
+}
+
+#[test]
+#[ignore = "exploration"]
+fn explore_clean_flags() {
+    let mut flagged_jumps = 0;
+    for seed in 1..=30u64 {
+        for side in [Side::Left, Side::Right] {
+            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
+            let flawed = sim::with_flaws(&jump, &Flaws::default());
+            let r = estimate_flawed(&jump, &flawed, &Settings::default());
+            if !r.disturbances.is_empty() || !r.converged || r.starts.len() > 1 {
+                flagged_jumps += 1;
+                println!(
+                    "seed {seed} {side:?}: conv {} starts {} flagged {:?}",
+                    r.converged,
+                    r.starts.len(),
+                    r.disturbances
+                );
+            }
+        }
+    }
+    println!("{flagged_jumps} of 60 clean jumps flagged or restarted");
+}
+
+#[test]
+#[ignore = "exploration"]
+fn explore_issue_local_minimum() {
+    let mut c = sim::JumpConfig::paper_like(Side::Left, 5_007_012);
+    c.hill.gamma = 35f64.to_radians();
+    c.hill.alpha = 10.5f64.to_radians();
+    c.hill.azimuth = 200f64.to_radians();
+    c.field_ned = [21.253646850585938, 1.2874077558517456, 43.54888916015625];
+    let jump = sim::simulate(&c).unwrap();
+    let flawed = sim::with_flaws(&jump, &Flaws::default());
+    let r = estimate_flawed(&jump, &flawed, &Settings::default());
+    let ratios = error_ratios(&jump, &r);
+    let worst = ratios.iter().copied().fold(0.0, f64::max);
+    let (z, name) = worst_parameter_z(&jump, &r);
+    println!(
+        "conv {} it {} z {z:.2} ({name}) att {worst:.2}",
+        r.converged, r.iterations
+    );
+    for s in &r.starts {
+        println!("  {s:?}");
+    }
+    for w in &r.warnings {
+        println!("  w: {w}");
+    }
+}

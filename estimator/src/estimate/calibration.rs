@@ -208,3 +208,163 @@ fn reading(sensor: &VectorSensor, z: &Measurements, k: usize) -> Option<[f64; 3]
     let v = sensor.outputs.map(|i| z.get(k, i));
     Some([v[0]?, v[1]?, v[2]?])
 }
+
+/// Biases and scale-factor errors of `sensor` given the attitude without it: the smoother run
+/// at `theta` (θ in full) on `setup` without the sensor's readings follows the gyro from the
+/// initial attitude, held by the pseudo attitude on the in-run, and each axis' readings then
+/// are a line in its calibrated value, `z_i = (1 + s_i) h_i(x^s_k) + b_i`: one weighted least-
+/// squares solve per axis, each sample weighted by `1 / (R_i + H_i P^s_k H_iᵀ)`, so that the
+/// attitude's drift after take-off counts for what it is worth. This needs no turning of the
+/// sensor beyond what the recording has, which is why it is the first restart when the
+/// ellipsoid fit was refused.
+pub(super) fn dead_reckoned_guess<M: Model + ?Sized>(
+    model: &M,
+    setup: &super::Setup,
+    theta: &[f64],
+    sensor: &VectorSensor,
+    within: impl Fn(usize, f64) -> bool,
+) -> Result<([f64; 3], [f64; 3]), String> {
+    let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
+    let mut z = setup.measurements.clone();
+    for k in 0..z.len() {
+        for &i in &sensor.outputs {
+            z.unset(k, i);
+        }
+    }
+    let noise = setup.noise.noise_at(theta);
+    let p = &theta[nx..nx + np];
+    let problem = crate::smoother::Problem {
+        t: &setup.time,
+        u: &setup.inputs,
+        z: &z,
+        x0: &theta[..nx],
+        p,
+        c: &setup.constants,
+        noise: &noise,
+        noise_directions: None,
+    };
+    let mut smoother = crate::smoother::Smoother::new();
+    let est = smoother
+        .run(model, &problem)
+        .map_err(|e| format!("the smoother without the sensor failed: {e}"))?;
+    // Per axis the normal equations of (1 + s, b).
+    let mut normal = [[0.0f64; 3]; 3];
+    let mut rhs = [[0.0f64; 2]; 3];
+    let (mut g, mut dgdx) = (vec![0.0; ny], vec![0.0; ny * nx]);
+    let mut hp = vec![0.0; nx];
+    for k in 0..setup.time.len() {
+        let Some(v) = reading(sensor, &setup.measurements, k) else {
+            continue;
+        };
+        let at = Point {
+            x: est.x_smoothed(k),
+            u: &setup.inputs[k * nu..(k + 1) * nu],
+            p,
+            c: &setup.constants,
+        };
+        model.g(&at, &mut g);
+        model.dgdx(&at, &mut dgdx);
+        let ps = est.p_smoothed(k);
+        let class = noise.class_of(k);
+        for a in 0..3 {
+            let i = sensor.outputs[a];
+            let h = (g[i] - p[sensor.bias[a]]) / (1.0 + p[sensor.scale[a]]);
+            let row = &dgdx[i * nx..(i + 1) * nx];
+            for (c, out) in hp.iter_mut().enumerate() {
+                *out = (0..nx).map(|r| ps[c * nx + r] * row[r]).sum();
+            }
+            let var = noise.output_std[class * ny + i].powi(2)
+                + row.iter().zip(&hp).map(|(a, b)| a * b).sum::<f64>();
+            let w = 1.0 / var;
+            if !(w.is_finite() && h.is_finite()) {
+                continue;
+            }
+            let n = &mut normal[a];
+            n[0] += w * h * h;
+            n[1] += w * h;
+            n[2] += w;
+            rhs[a][0] += w * h * v[a];
+            rhs[a][1] += w * v[a];
+        }
+    }
+    let mut bias = [0.0; 3];
+    let mut scale = [0.0; 3];
+    for a in 0..3 {
+        let [shh, sh, s1] = normal[a];
+        let det = shh * s1 - sh * sh;
+        if !(det > 1e-12 * shh * s1) {
+            return Err(format!(
+                "axis {a}: its calibrated value did not vary enough to tell bias from scale"
+            ));
+        }
+        let gain = (rhs[a][0] * s1 - rhs[a][1] * sh) / det;
+        bias[a] = (shh * rhs[a][1] - sh * rhs[a][0]) / det;
+        scale[a] = gain - 1.0;
+        if !(within(sensor.bias[a], bias[a]) && within(sensor.scale[a], scale[a])) {
+            return Err(format!(
+                "fitted bias {:.3} or scale-factor error {:.4} of axis {a} outside its bounds",
+                bias[a], scale[a]
+            ));
+        }
+    }
+    Ok((bias, scale))
+}
+
+/// Biases of `sensor` from its readings alone with the scale-factor errors taken as zero: the
+/// centre of the sphere of the reference vector's known norm through them (least squares in
+/// `| |z − b| − r |`, Gauss-Newton from the mean reading). Three unknowns instead of the
+/// ellipsoid's six, so it needs less turning; the scale factors are left to the fit.
+pub(super) fn sphere_guess(
+    sensor: &VectorSensor,
+    z: &Measurements,
+    within: impl Fn(usize, f64) -> bool,
+) -> Result<[f64; 3], String> {
+    let readings: Vec<[f64; 3]> = (0..z.len()).filter_map(|k| reading(sensor, z, k)).collect();
+    if readings.len() < 100 {
+        return Err(format!("only {} complete readings", readings.len()));
+    }
+    let r = sensor.radius;
+    // Start from the algebraic sphere (any radius), `2 z·b − c = |z|²`, linear in (b, c);
+    // from zero bias if the readings do not determine it.
+    let mut normal4 = nalgebra::Matrix4::<f64>::zeros();
+    let mut rhs4 = nalgebra::Vector4::<f64>::zeros();
+    for v in &readings {
+        let row = nalgebra::Vector4::new(2.0 * v[0], 2.0 * v[1], 2.0 * v[2], -1.0);
+        normal4 += row * row.transpose();
+        rhs4 += row * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    }
+    let mut b = normal4
+        .cholesky()
+        .map(|c| c.solve(&rhs4))
+        .filter(|s| s.iter().all(|v| v.is_finite()))
+        .map_or([0.0; 3], |s| [s[0], s[1], s[2]]);
+    for _ in 0..50 {
+        let mut normal = nalgebra::Matrix3::<f64>::zeros();
+        let mut rhs = nalgebra::Vector3::<f64>::zeros();
+        for v in &readings {
+            let d = nalgebra::Vector3::new(v[0] - b[0], v[1] - b[1], v[2] - b[2]);
+            let norm = d.norm();
+            if norm == 0.0 {
+                continue;
+            }
+            // Residual |z − b| − r, its gradient −d/|d|.
+            let jac = -d / norm;
+            normal += jac * jac.transpose();
+            rhs -= jac * (norm - r);
+        }
+        let step = normal
+            .cholesky()
+            .ok_or("the readings do not determine a centre")?
+            .solve(&rhs);
+        for a in 0..3 {
+            b[a] += step[a];
+        }
+        if step.norm() < 1e-9 * r {
+            break;
+        }
+    }
+    if !(0..3).all(|a| b[a].is_finite() && within(sensor.bias[a], b[a])) {
+        return Err("the fitted centre lies outside the biases' bounds".into());
+    }
+    Ok(b)
+}

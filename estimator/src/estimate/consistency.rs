@@ -23,6 +23,100 @@ pub fn chi2_quantile(dof: f64, z: f64) -> f64 {
     dof * (1.0 - v + z * v.sqrt()).max(0.0).powi(3)
 }
 
+/// `ln Γ(a)`, `a > 0` (Lanczos, g = 7, 9 terms: about 15 significant digits).
+fn ln_gamma(a: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if a < 0.5 {
+        // Reflection.
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * a).sin()).ln() - ln_gamma(1.0 - a);
+    }
+    let x = a - 1.0;
+    let t = x + G + 0.5;
+    let sum = C[1..]
+        .iter()
+        .enumerate()
+        .fold(C[0], |s, (i, c)| s + c / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// The regularised upper incomplete gamma function `Q(a, x)`: the series of `P` below
+/// `x = a + 1`, the continued fraction of `Q` (modified Lentz) above, so that tiny tails keep
+/// their relative precision.
+fn gamma_q(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let prefix = (a * x.ln() - x - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut term, mut sum, mut n) = (1.0 / a, 1.0 / a, a);
+        while term.abs() > 1e-16 * sum.abs() {
+            n += 1.0;
+            term *= x / n;
+            sum += term;
+        }
+        return (1.0 - prefix * sum).max(0.0);
+    }
+    let tiny = 1e-300;
+    let mut b = x + 1.0 - a;
+    let mut c = 1.0 / tiny;
+    let mut d = 1.0 / b;
+    let mut h = d;
+    for i in 1..10_000 {
+        let an = -(i as f64) * (i as f64 - a);
+        b += 2.0;
+        d = an * d + b;
+        if d.abs() < tiny {
+            d = tiny;
+        }
+        c = b + an / c;
+        if c.abs() < tiny {
+            c = tiny;
+        }
+        d = 1.0 / d;
+        let delta = d * c;
+        h *= delta;
+        if (delta - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    prefix * h
+}
+
+/// `P(χ²_dof > x)`.
+pub fn chi2_survival(dof: f64, x: f64) -> f64 {
+    gamma_q(0.5 * dof, 0.5 * x)
+}
+
+/// The `x` with `P(χ²_dof > x) = p` (bisection to 1e-12 relative), for the small tail
+/// probabilities of gating where the Wilson–Hilferty approximation is not good enough.
+pub fn chi2_upper_quantile(dof: f64, p: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, dof.max(1.0));
+    while chi2_survival(dof, hi) > p {
+        hi *= 2.0;
+    }
+    while hi - lo > 1e-12 * hi {
+        let mid = 0.5 * (lo + hi);
+        if chi2_survival(dof, mid) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// One class's check.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ClassConsistency {
@@ -157,6 +251,30 @@ mod tests {
             assert!(
                 (q / exact - 1.0).abs() < tol,
                 "χ²({p}, {d}): {q} vs {exact}"
+            );
+        }
+    }
+
+    /// Against closed forms (two degrees of freedom: `e^{−x/2}`) and `scipy.stats.chi2`.
+    #[test]
+    fn chi2_tails_match_closed_forms_and_tables() {
+        for x in [0.1, 2.0, 30.0, 200.0] {
+            let exact = (-0.5f64 * x).exp();
+            assert!((chi2_survival(2.0, x) / exact - 1.0).abs() < 1e-12, "{x}");
+        }
+        assert!((chi2_upper_quantile(2.0, 1e-7) / (-2.0 * 1e-7f64.ln()) - 1.0).abs() < 1e-10);
+        // (dof, p, scipy.stats.chi2.isf(p, dof))
+        for (d, p, exact) in [
+            (1.0, 1e-7, 28.373_987_361_779_154),
+            (3.0, 1e-3, 16.266_236_196_238_13),
+            (3.0, 1e-2, 11.344_866_730_144_368),
+            (3.0, 1e-7, 35.405_751_579_937_27),
+            (6.0, 1e-3, 22.457_744_484_825_323),
+        ] {
+            let q = chi2_upper_quantile(d, p);
+            assert!(
+                (q / exact - 1.0).abs() < 1e-9,
+                "χ²_{d} upper {p}: {q} vs {exact}"
             );
         }
     }

@@ -440,6 +440,76 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         Ok(sums)
     }
 
+    /// Per sample, `(ν_kᵀ S_k⁻¹ ν_k, m_k)` of the readings in `z` of `outputs` (a bit set)
+    /// against the filter's prediction at θ, `S_k = H P_{k|k−1} Hᵀ + R`, also where this
+    /// objective's setup leaves them out; `None` where `z` has none of them.
+    pub fn prediction_nis(
+        &mut self,
+        theta: &[f64],
+        z: &crate::smoother::Measurements,
+        outputs: u64,
+    ) -> Result<Vec<Option<(f64, usize)>>, EstimateError> {
+        let noise = self.ctx.noise_at(theta);
+        let (model, setup) = (self.ctx.model, self.ctx.setup);
+        let (nx, nu, ny) = (model.nx(), model.nu(), model.ny());
+        let np = model.np();
+        let est = self.run_at(theta)?;
+        let angles = est.angle_outputs();
+        let mut dgdx = vec![0.0; ny * nx];
+        let mut s = vec![0.0; ny * ny];
+        let mut w = vec![0.0; ny];
+        let mut hp = vec![0.0; ny * nx];
+        let mut out = Vec::with_capacity(est.len());
+        for k in 0..est.len() {
+            let rows: Vec<usize> = observed(z.mask(k) & outputs).collect();
+            let m = rows.len();
+            if m == 0 {
+                out.push(None);
+                continue;
+            }
+            let at = telemark_models::Point {
+                x: est.x_predicted(k),
+                u: &setup.inputs[k * nu..(k + 1) * nu],
+                p: &theta[nx..nx + np],
+                c: &setup.constants,
+            };
+            model.dgdx(&at, &mut dgdx);
+            let p = est.p_predicted(k);
+            let class = noise.class_of(k);
+            for (a, &i) in rows.iter().enumerate() {
+                let hi = &dgdx[i * nx..(i + 1) * nx];
+                for c in 0..nx {
+                    hp[a * nx + c] = (0..nx).map(|r| hi[r] * p[r * nx + c]).sum();
+                }
+            }
+            for (a, _) in rows.iter().enumerate() {
+                for (b, &j) in rows.iter().enumerate() {
+                    let hj = &dgdx[j * nx..(j + 1) * nx];
+                    s[a * m + b] = (0..nx).map(|c| hp[a * nx + c] * hj[c]).sum();
+                }
+                s[a * m + a] += noise.output_std[class * ny + rows[a]].powi(2);
+            }
+            let y = est.y_predicted(k);
+            for (a, &i) in rows.iter().enumerate() {
+                let r = z.values(k)[i] - y[i];
+                w[a] = if angles >> i & 1 == 1 {
+                    crate::smoother::wrap_angle(r)
+                } else {
+                    r
+                };
+            }
+            let l = &mut s[..m * m];
+            if cholesky(l, m).is_none() {
+                out.push(Some((f64::INFINITY, m)));
+                continue;
+            }
+            let w = &mut w[..m];
+            solve_lower(l, m, w, 1);
+            out.push(Some((w.iter().map(|v| v * v).sum(), m)));
+        }
+        Ok(out)
+    }
+
     /// The variance of the measurement noise of `outputs` by moments of the innovations at θ:
     /// `mean(ν_r² − (S_rr − R_rr))` over their observed rows (not positive where the
     /// innovations are smaller than the state uncertainty alone predicts), `None` if they are

@@ -1,0 +1,380 @@
+//! One fit from one start, how it is judged, and the estimate of the fit that is kept (see
+//! [`super::run`]).
+
+use telemark_models::Model;
+
+use super::noise::{self, NoiseClass, NoiseTarget};
+use super::objective::MlObjective;
+use super::robust::{self, Disturbance};
+use super::{
+    ClassConsistency, Consistency, EstimateError, MlEstimate, Settings, Setup, Start, explained,
+};
+use crate::lm;
+
+/// With noise parameters the optimiser also stops when the decrease is statistically nothing
+/// (see [`lm::Settings::decrease_tolerance`]): near the optimum a variance converges linearly
+/// under Gauss-Newton, so the relative tolerance alone spends iterations on decreases of 1e-5.
+const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
+
+/// The settings of the fits of `setup`.
+pub(super) fn fit_settings(setup: &Setup, settings: &Settings) -> Settings {
+    let mut s = settings.clone();
+    if !setup.noise.parameters.is_empty() {
+        s.lm.decrease_tolerance = s.lm.decrease_tolerance.max(NOISE_DECREASE_TOLERANCE);
+    }
+    s
+}
+
+/// Minimises the cost of `setup` from `theta0`.
+fn minimize<'a, M: Model + ?Sized>(
+    model: &'a M,
+    setup: &'a Setup,
+    theta0: &[f64],
+    settings: &Settings,
+) -> Result<(lm::Fit, MlObjective<'a, M>), EstimateError> {
+    let mut obj = MlObjective::new(model, setup, settings.mode, settings.sensitivities);
+    match lm::minimize(&mut obj, theta0, &setup.bounds, &settings.lm) {
+        Ok(fit) => Ok((fit, obj)),
+        Err(lm::LmError::NonFiniteStart) => {
+            // Report the smoother's own error if it is the cause.
+            obj.check_at(theta0)?;
+            Err(EstimateError::Optimiser(
+                "cost or derivatives at the initial guess are non-finite".into(),
+            ))
+        }
+        Err(e) => Err(EstimateError::Optimiser(e.to_string())),
+    }
+}
+
+/// A fit from one start, with the readings of its disturbances excluded.
+pub(super) struct Candidate {
+    pub label: String,
+    pub fit: lm::Fit,
+    /// The setup the fit was made on: `setup` with the disturbed readings excluded.
+    pub setup: Setup,
+    pub disturbances: Vec<Disturbance>,
+    pub consistency: Consistency,
+    /// Why the fit does not explain the data, if it does not ([`explained`]).
+    pub unexplained: Option<String>,
+}
+
+impl Candidate {
+    pub fn summary(&self, kept: bool) -> Start {
+        Start {
+            label: self.label.clone(),
+            cost: self.fit.cost,
+            iterations: self.fit.iterations,
+            unexplained: self.unexplained.clone(),
+            kept,
+        }
+    }
+}
+
+/// Appends `later`'s log to `earlier`'s and counts both fits' iterations and evaluations
+/// in `later`.
+fn chain(mut earlier: lm::Fit, mut later: lm::Fit, width: usize) -> lm::Fit {
+    for record in &mut earlier.log {
+        if !record.step.is_empty() {
+            record.step.resize(width, 0.0);
+        }
+    }
+    later.iterations += earlier.iterations;
+    later.evaluations += earlier.evaluations;
+    earlier.log.append(&mut later.log);
+    later.log = earlier.log;
+    later
+}
+
+/// Fits `setup` from `start` and excludes the readings of disturbances by the rule of
+/// [`robust`].
+///
+/// With noise parameters the fit has two stages: first the other parameters with the noise
+/// fixed at `start`'s (the sensors' white noise), then all of them from there. Far from the
+/// optimum the likelihood would otherwise explain the misfit by noise: one step inflates it by
+/// up to 100×, and a variance coming down from above moves by at most ½ in `ln σ` per
+/// Gauss-Newton step, which cost 10-20 iterations on jumps that take 5 with the noise fixed.
+/// The gating runs in the first stage too: with its noise free the fit follows a disturbance
+/// by inflating the gyro's noise (0.55 rad/s instead of 0.05 under a 33 µT anomaly on the
+/// in-run), which hides it from the innovations, while with the white noise of the readings
+/// it cannot. The iteration and evaluation limits hold for the two stages together, and for
+/// each refit after a round of gating on its own.
+pub(super) fn robust_fit<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    start: &[f64],
+    settings: &Settings,
+    label: String,
+) -> Result<Candidate, EstimateError> {
+    let sensors = sensor_outputs(model);
+    let n = setup.time.len();
+    let none = vec![false; n];
+    let (fit, flags) = if setup.noise.parameters.is_empty() {
+        let (fit, _) = minimize(model, setup, start, settings)?;
+        gate(model, setup, fit, none, settings)?
+    } else {
+        let fixed = setup.with_noise_fixed_at(start);
+        let (first, _) = minimize(model, &fixed, &fixed.theta0, settings)?;
+        let (first, flags) = gate(model, &fixed, first, none, settings)?;
+        let mut start = start.to_vec();
+        start[..first.theta.len()].copy_from_slice(&first.theta);
+        // The pseudo attitude's σ has no guess from the readings; the innovations of the first
+        // stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
+        let gated_fixed = fixed.without_readings(&flags, sensors);
+        let mut obj = MlObjective::new(model, &gated_fixed, settings.mode, settings.sensitivities);
+        for (a, p) in setup.noise.parameters.iter().enumerate() {
+            if let NoiseTarget::Pseudo { outputs } = &p.target
+                && let Some(var) = obj.measurement_variance_by_moments(&first.theta, outputs)?
+            {
+                let i = setup.noise.first + a;
+                let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
+                start[i] = if var > 0.0 {
+                    (0.5 * var.ln()).clamp(lo, hi)
+                } else {
+                    lo
+                };
+            }
+        }
+        let mut rest = settings.clone();
+        rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(first.iterations);
+        rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(first.evaluations);
+        let gated = setup.without_readings(&flags, sensors);
+        let (second, _) = minimize(model, &gated, &start, &rest)?;
+        let fit = chain(first, second, setup.theta0.len());
+        gate(model, setup, fit, flags, settings)?
+    };
+    let gated = setup.without_readings(&flags, sensors);
+    let (disturbances, consistency) = {
+        let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
+        let disturbances = if flags.contains(&true) {
+            let nis = obj.prediction_nis(&fit.theta, &setup.measurements, sensors)?;
+            robust::stretches(&flags, &nis, &setup.time)
+        } else {
+            Vec::new()
+        };
+        let consistency = consistency_at(model, &mut obj, &fit.theta, &gated)?;
+        (disturbances, consistency)
+    };
+    let unexplained = explained(&fit.theta, &gated.noise, &consistency);
+    Ok(Candidate {
+        label,
+        fit,
+        setup: gated,
+        disturbances,
+        consistency,
+        unexplained,
+    })
+}
+
+/// Rounds of the rule of [`robust`] on `base` from `fit` with the readings `flags` excludes:
+/// flag, exclude, refine, until the flags no longer change.
+fn gate<M: Model + ?Sized>(
+    model: &M,
+    base: &Setup,
+    mut fit: lm::Fit,
+    mut flags: Vec<bool>,
+    settings: &Settings,
+) -> Result<(lm::Fit, Vec<bool>), EstimateError> {
+    let sensors = sensor_outputs(model);
+    let n = base.time.len();
+    for _ in 0..robust::MAX_ROUNDS {
+        let gated = base.without_readings(&flags, sensors);
+        let nis = MlObjective::new(model, &gated, settings.mode, settings.sensitivities)
+            .prediction_nis(&fit.theta, &base.measurements, sensors)?;
+        let new = robust::flag(&nis);
+        let count = new.iter().filter(|f| **f).count();
+        if new == flags || count as f64 > robust::MAX_FLAGGED * n as f64 {
+            break;
+        }
+        flags = new;
+        let gated = base.without_readings(&flags, sensors);
+        let (refined, _) = minimize(model, &gated, &fit.theta, settings)?;
+        fit = chain(fit, refined, base.theta0.len());
+    }
+    Ok((fit, flags))
+}
+
+/// The measured outputs of `model` (a bit set): every output but the pseudo attitude's.
+pub(super) fn sensor_outputs<M: Model + ?Sized>(model: &M) -> u64 {
+    model
+        .outputs()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| !noise::PSEUDO.contains(&o.name))
+        .fold(0u64, |m, (i, _)| m | 1 << i)
+}
+
+/// The consistency check at θ (see [`super::consistency`]): the measured outputs per noise
+/// class, the pseudo attitude on its own.
+fn consistency_at<M: Model + ?Sized>(
+    model: &M,
+    obj: &mut MlObjective<M>,
+    theta: &[f64],
+    setup: &Setup,
+) -> Result<Consistency, EstimateError> {
+    let sensors = sensor_outputs(model);
+    let all = if model.ny() >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << model.ny()) - 1
+    };
+    let pseudo = all & !sensors;
+    let class_of = &setup.noise.class_of;
+    let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
+    let per_class = obj.normalised_innovations(theta, sensors, &index, NoiseClass::ALL.len())?;
+    let mut samples = [0usize; 4];
+    for (k, c) in class_of.iter().enumerate() {
+        if setup.measurements.mask(k) & sensors != 0 {
+            samples[c.index()] += 1;
+        }
+    }
+    let pseudo_samples = (0..class_of.len())
+        .filter(|&k| setup.measurements.mask(k) & pseudo != 0)
+        .count();
+    let zeros = vec![0; class_of.len()];
+    let pseudo_sum = obj.normalised_innovations(theta, pseudo, &zeros, 1)?[0];
+    Ok(Consistency {
+        classes: NoiseClass::ALL
+            .into_iter()
+            .zip(per_class)
+            .filter(|(_, (_, dof))| *dof > 0)
+            .map(|(c, (nis, dof))| ClassConsistency::new(c, samples[c.index()], nis, dof))
+            .collect(),
+        pseudo: (pseudo_sum.1 > 0).then(|| {
+            ClassConsistency::new(
+                NoiseClass::Track,
+                pseudo_samples,
+                pseudo_sum.0,
+                pseudo_sum.1,
+            )
+        }),
+    })
+}
+
+/// The estimate of the kept candidate: Cramér-Rao bounds, the trajectory with its achievable
+/// σ, the warnings. `setup` is the estimation's (all readings), `starts` what was tried.
+pub(super) fn finish<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    kept: Candidate,
+    starts: Vec<Start>,
+    start_notes: Vec<String>,
+    settings: &Settings,
+) -> Result<MlEstimate, EstimateError> {
+    let Candidate {
+        fit,
+        setup: gated,
+        disturbances,
+        consistency,
+        unexplained,
+        ..
+    } = kept;
+    let cr = fit.cramer_rao(&gated.bounds, &settings.cramer_rao);
+    let n = fit.theta.len();
+    let at_bound = gated.bounds.at_bound(&fit.theta);
+    let (sigma, relative_sigma, correlated) = match &cr {
+        Ok(c) => {
+            let mut corr = vec![false; n];
+            for p in &c.correlated_pairs {
+                corr[p.i] = true;
+                corr[p.j] = true;
+            }
+            (c.sigma.clone(), c.relative_sigma.clone(), corr)
+        }
+        Err(_) => (vec![None; n], vec![None; n], vec![false; n]),
+    };
+    let cov: Vec<f64> = match &cr {
+        Ok(c) => c
+            .covariance
+            .iter()
+            .map(|v| if v.is_finite() { *v } else { 0.0 })
+            .collect(),
+        Err(_) => vec![0.0; n * n],
+    };
+    let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
+    let (states, state_std, achievable_std) = obj.trajectory(&fit.theta, &cov)?;
+    let mut warnings = setup.warnings.clone();
+    warnings.extend(start_notes);
+    if !disturbances.is_empty() {
+        warnings.push(disturbance_note(&disturbances));
+    }
+    warnings.extend(consistency.warnings());
+    if let Some(why) = &unexplained {
+        warnings.push(format!(
+            "{why}: the estimate has not explained the data, most likely a local minimum from a \
+             poor initial guess, or the recording does not fit the model (magnetic disturbance, \
+             wrong hill or phases); it is not reported as converged"
+        ));
+    }
+    if let Err(e) = &cr {
+        warnings.push(format!("no Cramér-Rao bounds: {e}"));
+    }
+    if !fit.converged {
+        warnings.push(format!("not converged: {}", fit.status));
+    }
+    let relative_sigma = relative_sigma
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            // A noise parameter's σ_η already is the relative σ of its σ.
+            if setup.noise.range().contains(&i) {
+                sigma[i]
+            } else {
+                *r
+            }
+        })
+        .collect();
+    Ok(MlEstimate {
+        mode: settings.mode,
+        names: setup.names.clone(),
+        units: setup.units.clone(),
+        theta0: setup.theta0.clone(),
+        bounds: setup.bounds.clone(),
+        sigma,
+        relative_sigma,
+        at_bound,
+        correlated,
+        cramer_rao: cr,
+        converged: fit.converged && unexplained.is_none(),
+        status: fit.status,
+        consistency,
+        unexplained,
+        iterations: fit.iterations,
+        evaluations: fit.evaluations,
+        cost: fit.cost,
+        log: fit.log,
+        theta: fit.theta,
+        time: setup.time.clone(),
+        states,
+        state_std,
+        achievable_std,
+        nx: setup.nx,
+        noise_layout: setup.noise.clone(),
+        recorded: setup.recorded.clone(),
+        bridged: setup.bridged.clone(),
+        disturbances,
+        starts,
+        warnings,
+    })
+}
+
+/// One sentence on the excluded disturbances.
+fn disturbance_note(d: &[Disturbance]) -> String {
+    let samples: usize = d.iter().map(|s| s.samples).sum();
+    let listed: Vec<String> = d
+        .iter()
+        .take(5)
+        .map(|s| format!("{:.2}-{:.2} s", s.start, s.end))
+        .collect();
+    let more = if d.len() > 5 {
+        format!(" and {} more", d.len() - 5)
+    } else {
+        String::new()
+    };
+    format!(
+        "{samples} sensor readings in {} stretch{} ({}{more}) lie far outside their predicted \
+         distribution, as a magnetic disturbance does: they are left out of the estimate",
+        d.len(),
+        if d.len() == 1 { "" } else { "es" },
+        listed.join(", ")
+    )
+}

@@ -1,0 +1,154 @@
+//! Further starts for a fit that does not explain the data (issue 15).
+//!
+//! The likelihood of a recording is far from convex in the magnetometer's biases and scale
+//! factors: started tens of µT away (the ellipsoid guess refused because the sensor did not
+//! turn enough, so the definition's zeros), the optimiser can settle where the gyro biases and
+//! the attitude absorb the misfit. Such a fit does not explain the data ([`super::explained`]),
+//! so [`super::run`] tries these starts in order until one does, each with the other
+//! parameters at the initial guess:
+//!
+//! 1. the magnetometer calibrated on the attitude without it: the smoother at the initial guess
+//!    without the magnetometer (gyro from the initial attitude, pseudo attitude on the in-run),
+//!    then per axis the line of its readings against the calibrated field value
+//!    ([`super::calibration`]);
+//! 2. its biases from the sphere of the field's known magnitude through the readings, scale
+//!    factors zero;
+//! 3. the definition's values (zeros), if the initial guess was not already them.
+
+use telemark_models::Model;
+
+use super::calibration::{dead_reckoned_guess, find_vector_sensor, sphere_guess};
+use super::fit::Candidate;
+use super::objective::MlObjective;
+use super::{EstimateError, Settings, Setup};
+
+/// The further starts, labelled in words; a start that cannot be made gets a note instead.
+pub(super) fn starts<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    notes: &mut Vec<String>,
+) -> Vec<(String, Vec<f64>)> {
+    let (nx, nu, np) = (model.nx(), model.nu(), model.np());
+    let theta0 = &setup.theta0;
+    let Some(sensor) = find_vector_sensor(
+        model,
+        &setup.inputs[..nu],
+        &theta0[nx..nx + np],
+        &setup.constants,
+    ) else {
+        return Vec::new();
+    };
+    let (lower, upper) = (&setup.bounds.lower, &setup.bounds.upper);
+    let within = |j: usize, v: f64| v >= lower[nx + j] && v <= upper[nx + j];
+    let with = |bias: [f64; 3], scale: [f64; 3]| {
+        let mut t = theta0.clone();
+        for a in 0..3 {
+            t[nx + sensor.bias[a]] = bias[a];
+            t[nx + sensor.scale[a]] = scale[a];
+        }
+        t
+    };
+    let mut out = Vec::new();
+    let defaults: Vec<f64> = model.parameters().iter().map(|p| p.initial).collect();
+    let label = |what: &str| format!("a magnetometer {what}");
+    match dead_reckoned_guess(model, setup, theta0, &sensor, within) {
+        Ok((bias, scale)) => out.push((
+            label("calibration on the attitude without it"),
+            with(bias, scale),
+        )),
+        Err(why) => notes.push(format!(
+            "no restart from a magnetometer calibration on the attitude without it: {why}"
+        )),
+    }
+    match sphere_guess(&sensor, &setup.measurements, within) {
+        Ok(bias) => out.push((
+            label("bias from the sphere of the field's magnitude"),
+            with(bias, [0.0; 3]),
+        )),
+        Err(why) => notes.push(format!(
+            "no restart from the sphere of the field's magnitude: {why}"
+        )),
+    }
+    let zeros = with(
+        sensor.bias.map(|j| defaults[j]),
+        sensor.scale.map(|j| defaults[j]),
+    );
+    if zeros != *theta0 {
+        out.push(("the magnetometer's definition values".to_owned(), zeros));
+    }
+    out
+}
+
+/// The candidate to keep: the last if it explains the data (the starts stop at the first that
+/// does), otherwise the one with the lowest cost on the readings every candidate kept.
+pub(super) fn choose<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    tried: &[Candidate],
+    settings: &Settings,
+) -> Result<usize, EstimateError> {
+    let last = tried.len() - 1;
+    if tried[last].unexplained.is_none() || last == 0 {
+        return Ok(last);
+    }
+    let n = setup.time.len();
+    let sensors = super::fit::sensor_outputs(model);
+    let mut excluded = vec![false; n];
+    for c in tried {
+        for d in &c.disturbances {
+            excluded[d.first..=d.last].fill(true);
+        }
+    }
+    let common = setup.without_readings(&excluded, sensors);
+    let mut obj = MlObjective::new(model, &common, settings.mode, settings.sensitivities);
+    let mut best = (0, f64::INFINITY);
+    for (i, c) in tried.iter().enumerate() {
+        let Ok(e) = crate::lm::Objective::evaluate(&mut obj, &c.fit.theta, false);
+        if e.cost < best.1 {
+            best = (i, e.cost);
+        }
+    }
+    Ok(best.0)
+}
+
+/// What the starts gave, in one sentence.
+pub(super) fn note(tried: &[Candidate], kept: usize) -> String {
+    let first = &tried[0];
+    let why = first
+        .unexplained
+        .as_deref()
+        .unwrap_or("it does not explain the data");
+    let others: Vec<String> = tried[1..]
+        .iter()
+        .map(|c| {
+            format!(
+                "{} (cost {:.1} after {} iterations{})",
+                c.label,
+                c.fit.cost,
+                c.fit.iterations,
+                if c.unexplained.is_some() {
+                    ", not explained"
+                } else {
+                    ", explained"
+                }
+            )
+        })
+        .collect();
+    let verdict = if tried[kept].unexplained.is_none() {
+        format!(
+            "the fit from {} explains the data and is kept",
+            tried[kept].label
+        )
+    } else {
+        format!(
+            "none explains the data; the fit from {} has the lowest cost and is kept",
+            tried[kept].label
+        )
+    };
+    format!(
+        "the fit from {} (cost {:.1}) did not explain the data ({why}); further starts: {}; {verdict}",
+        first.label,
+        first.fit.cost,
+        others.join("; ")
+    )
+}
