@@ -1,14 +1,27 @@
 //! Issue 15's bars on flawed recordings: lost samples, a saturated gyro, magnetic disturbances.
+//! Each on 20 simulated paper-like jumps (10 seeds × both skis, three hills), estimated with the
+//! true phases: every sensor parameter within 3.5 σ of the truth, the attitude within 4
+//! achievable σ at every sample (the bridged ones included), and so no estimate reported `ok`
+//! with a larger attitude error.
 
 mod common;
 
 use common::*;
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use telemark_estimator::estimate::Settings;
-use telemark_estimator::sim::{self, Flaws, Side};
+use telemark_estimator::estimate::{self, HillGeometry, MlEstimate, Phases, Settings, UnknownKind};
+use telemark_estimator::sim::{self, Flaws, Side, SimulatedJump};
+use telemark_models::SkiEuler;
+
+/// A dropped sample next to a 0.5 s gap lengthens it by a step.
+fn gap_settings() -> Settings {
+    Settings {
+        max_gap: 0.6,
+        ..Settings::default()
+    }
+}
 
 /// Gaps of 0.05-0.5 s at random places (one in the flight) and 1 % of single samples dropped.
-fn gap_flaws(jump: &sim::SimulatedJump, seed: u64) -> Flaws {
+fn gap_flaws(jump: &SimulatedJump, seed: u64) -> Flaws {
     let mut rng = StdRng::seed_from_u64(seed ^ 0x9a9);
     let end = jump.time[jump.time.len() - 1];
     let p = &jump.phases;
@@ -30,153 +43,8 @@ fn gap_flaws(jump: &sim::SimulatedJump, seed: u64) -> Flaws {
     }
 }
 
-/// A dropped sample next to a 0.5 s gap lengthens it by a step.
-fn gap_settings() -> Settings {
-    Settings {
-        max_gap: 0.6,
-        ..Settings::default()
-    }
-}
-
-#[test]
-#[ignore = "exploration"]
-fn explore_gaps() {
-    for seed in 1..=6u64 {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flaws = gap_flaws(&jump, seed);
-            let flawed = sim::with_flaws(&jump, &flaws);
-            let r = estimate_flawed(&jump, &flawed, &gap_settings());
-            let ratios = error_ratios(&jump, &r);
-            let worst = ratios.iter().copied().fold(0.0, f64::max);
-            let inside: f64 = (0..r.time.len())
-                .filter(|&k| !r.recorded[k])
-                .map(|k| ratios[k])
-                .fold(0.0, f64::max);
-            let (z, name) = worst_parameter_z(&jump, &r);
-            println!(
-                "seed {seed} {side:?}: converged {} it {} worst z {z:.2} ({name}) att {worst:.2} inside gaps {inside:.2}; gaps {:?}",
-                r.converged,
-                r.iterations,
-                flaws
-                    .gaps
-                    .iter()
-                    .map(|g| format!("{:.2}-{:.2}", g.0, g.1))
-                    .collect::<Vec<_>>()
-            );
-            for g in r.bridged.iter().filter(|g| g.input == 2 && g.unknown() > 3) {
-                let s_in = (g.from..=g.to)
-                    .map(|k| r.achievable_std[k * 3 + 2])
-                    .fold(0.0, f64::max);
-                let s_edge = r.achievable_std[g.from * 3 + 2].min(r.achievable_std[g.to * 3 + 2]);
-                let s_before = r.achievable_std[g.from.saturating_sub(20) * 3 + 2];
-                let e_in = (g.from..=g.to).map(|k| ratios[k]).fold(0.0, f64::max);
-                println!(
-                    "   gap {:.2}-{:.2} {:?} sqrtV {:.3}° yaw σ before {:.3}° edge {:.3}° max inside {:.3}°, worst ratio inside {e_in:.2}",
-                    g.start,
-                    g.end,
-                    g.prediction,
-                    g.variance.sqrt().to_degrees(),
-                    s_before.to_degrees(),
-                    s_edge.to_degrees(),
-                    s_in.to_degrees()
-                );
-            }
-        }
-    }
-}
-
-#[test]
-#[ignore = "exploration"]
-fn explore_clean() {
-    for seed in 1..=6u64 {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flawed = sim::with_flaws(&jump, &Flaws::default());
-            let r = estimate_flawed(&jump, &flawed, &Settings::default());
-            let ratios = error_ratios(&jump, &r);
-            let worst = ratios.iter().copied().fold(0.0, f64::max);
-            let (z, name) = worst_parameter_z(&jump, &r);
-            println!(
-                "seed {seed} {side:?}: converged {} it {} worst z {z:.2} ({name}) att {worst:.2}",
-                r.converged, r.iterations
-            );
-        }
-    }
-}
-
-#[test]
-#[ignore = "exploration"]
-fn explore_gap_calibration() {
-    use telemark_estimator::estimate::{self, HillGeometry, Phases};
-    let mut all = Vec::new();
-    let mut by_kind = std::collections::BTreeMap::new();
-    for seed in 1..=20u64 {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flaws = gap_flaws(&jump, seed);
-            let flawed = sim::with_flaws(&jump, &flaws);
-            let setup = estimate::prepare(
-                &telemark_models::SkiEuler,
-                &recording_of(&flawed),
-                &Phases::from_simulated(&jump),
-                &HillGeometry::from(&jump.config.hill),
-                &estimate::simulated_constants(&jump),
-                &gap_settings(),
-            )
-            .unwrap();
-            let rate = jump.config.rate;
-            for run in &setup.bridged {
-                if run.unknown() < 3 {
-                    continue;
-                }
-                let j = run.input;
-                let truth = |k: usize| {
-                    let i = (setup.time[k] * rate).round() as usize;
-                    jump.body_rate[i][j] + jump.errors.gyro_bias[j]
-                };
-                let e: f64 = (run.from..run.to)
-                    .map(|k| {
-                        0.5 * ((truth(k) - setup.inputs[k * 3 + j])
-                            + (truth(k + 1) - setup.inputs[(k + 1) * 3 + j]))
-                            * (setup.time[k + 1] - setup.time[k])
-                    })
-                    .sum();
-                let z = e / run.variance.sqrt();
-                all.push(z);
-                let class = if run.start > jump.phases.takeoff && run.end < jump.phases.landing {
-                    "flight"
-                } else if run.end < jump.phases.takeoff {
-                    "track"
-                } else {
-                    "ground"
-                };
-                by_kind
-                    .entry((class, format!("{:?}", run.prediction)))
-                    .or_insert_with(Vec::new)
-                    .push(z);
-            }
-        }
-    }
-    let ms = |v: &[f64]| v.iter().map(|z| z * z).sum::<f64>() / v.len() as f64;
-    println!(
-        "all: n {} mean square {:.2} max {:.2}",
-        all.len(),
-        ms(&all),
-        all.iter().fold(0.0f64, |m, z| m.max(z.abs()))
-    );
-    for (k, v) in &by_kind {
-        println!(
-            "{k:?}: n {} ms {:.2} max {:.2}",
-            v.len(),
-            ms(v),
-            v.iter().fold(0.0f64, |m, z| m.max(z.abs()))
-        );
-    }
-}
-
 /// The gyro clipped at ±80 % of the largest true rate on the stop turn.
-fn clip_flaws(jump: &sim::SimulatedJump) -> Flaws {
+fn clip_flaws(jump: &SimulatedJump) -> Flaws {
     let (from, to) = jump.stop_turn;
     let largest = jump
         .time
@@ -195,63 +63,8 @@ fn clip_flaws(jump: &sim::SimulatedJump) -> Flaws {
     }
 }
 
-#[test]
-#[ignore = "exploration"]
-fn explore_clip() {
-    use telemark_estimator::estimate::{self, HillGeometry, Phases};
-    let mut zs = Vec::new();
-    for seed in 1..=12u64 {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flaws = clip_flaws(&jump);
-            let flawed = sim::with_flaws(&jump, &flaws);
-            let r = estimate_flawed(&jump, &flawed, &Settings::default());
-            let ratios = error_ratios(&jump, &r);
-            let worst = ratios.iter().copied().fold(0.0, f64::max);
-            let (z, name) = worst_parameter_z(&jump, &r);
-            let setup = estimate::prepare(
-                &telemark_models::SkiEuler,
-                &recording_of(&flawed),
-                &Phases::from_simulated(&jump),
-                &HillGeometry::from(&jump.config.hill),
-                &estimate::simulated_constants(&jump),
-                &Settings::default(),
-            )
-            .unwrap();
-            let mut runs = String::new();
-            for run in &setup.bridged {
-                let j = run.input;
-                let truth = |k: usize| jump.body_rate[k][j] + jump.errors.gyro_bias[j];
-                let e: f64 = (run.from..run.to)
-                    .map(|k| {
-                        0.5 * ((truth(k) - setup.inputs[k * 3 + j])
-                            + (truth(k + 1) - setup.inputs[(k + 1) * 3 + j]))
-                            * (setup.time[k + 1] - setup.time[k])
-                    })
-                    .sum();
-                zs.push(e / run.variance.sqrt());
-                runs += &format!(
-                    " [{j} {:.2}s {:?} e {:.2}° √V {:.2}°]",
-                    run.end - run.start,
-                    run.prediction,
-                    e.to_degrees(),
-                    run.variance.sqrt().to_degrees()
-                );
-            }
-            println!(
-                "seed {seed} {side:?}: conv {} it {} z {z:.2} ({name}) att {worst:.2}{runs}",
-                r.converged, r.iterations
-            );
-        }
-    }
-    println!(
-        "ms z {:.2}",
-        zs.iter().map(|z| z * z).sum::<f64>() / zs.len() as f64
-    );
-}
-
 /// A 10-40 µT anomaly for 0.5-3 s on the in-run or after the landing, in a random direction.
-fn anomaly_flaws(jump: &sim::SimulatedJump, seed: u64) -> Flaws {
+fn anomaly_flaws(jump: &SimulatedJump, seed: u64) -> Flaws {
     let mut rng = StdRng::seed_from_u64(seed ^ 0xa40);
     let p = &jump.phases;
     let duration = rng.random_range(0.5..3.0);
@@ -273,115 +86,253 @@ fn anomaly_flaws(jump: &sim::SimulatedJump, seed: u64) -> Flaws {
     }
 }
 
-#[test]
-#[ignore = "exploration"]
-fn explore_anomaly() {
-    let seeds: Vec<u64> = std::env::var("SEEDS")
-        .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
-        .unwrap_or((1..=10).collect());
-    for seed in seeds {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flaws = anomaly_flaws(&jump, seed);
-            let flawed = sim::with_flaws(&jump, &flaws);
-            let r = estimate_flawed(&jump, &flawed, &Settings::default());
-            let ratios = error_ratios(&jump, &r);
-            let worst = ratios.iter().copied().fold(0.0, f64::max);
-            let (z, name) = worst_parameter_z(&jump, &r);
-            let a = flaws.anomalies[0];
-            let disturbed: Vec<usize> = (0..jump.time.len())
-                .filter(|&k| {
-                    flawed.disturbance[k]
-                        .iter()
-                        .map(|v| v * v)
-                        .sum::<f64>()
-                        .sqrt()
-                        > 3.0
-                })
-                .collect();
-            let flagged: Vec<bool> = {
-                let mut f = vec![false; r.time.len()];
-                for d in &r.disturbances {
-                    for k in d.first..=d.last {
-                        f[k] = true;
-                    }
-                }
-                f
-            };
-            let caught = disturbed.iter().filter(|&&k| flagged[k]).count();
-            let false_flags = (0..r.time.len())
-                .filter(|&k| {
-                    flagged[k]
-                        && flawed.disturbance[k]
-                            .iter()
-                            .map(|v| v * v)
-                            .sum::<f64>()
-                            .sqrt()
-                            < 0.5
-                })
-                .count();
-            println!(
-                "seed {seed} {side:?}: {:.0} µT {:.2}-{:.2} s: conv {} it {} z {z:.2} ({name}) att {worst:.2}; disturbed>3µT {} caught {caught}, false flags {false_flags}; stretches {:?}",
-                a.field.iter().map(|v| v * v).sum::<f64>().sqrt(),
-                a.start,
-                a.start + a.duration,
-                r.converged,
-                r.iterations,
-                disturbed.len(),
-                r.disturbances
-                    .iter()
-                    .map(|d| format!("{:.2}-{:.2}", d.start, d.end))
-                    .collect::<Vec<_>>()
-            );
-        }
-    }
-}
-
-#[test]
-#[ignore = "exploration"]
-fn explore_clean_flags() {
-    let mut flagged_jumps = 0;
-    for seed in 1..=30u64 {
-        for side in [Side::Left, Side::Right] {
-            let jump = sim::simulate(&paper_config(side, seed)).unwrap();
-            let flawed = sim::with_flaws(&jump, &Flaws::default());
-            let r = estimate_flawed(&jump, &flawed, &Settings::default());
-            if !r.disturbances.is_empty() || !r.converged || r.starts.len() > 1 {
-                flagged_jumps += 1;
-                println!(
-                    "seed {seed} {side:?}: conv {} starts {} flagged {:?}",
-                    r.converged,
-                    r.starts.len(),
-                    r.disturbances
-                );
-            }
-        }
-    }
-    println!("{flagged_jumps} of 60 clean jumps flagged or restarted");
-}
-
-#[test]
-#[ignore = "exploration"]
-fn explore_issue_local_minimum() {
-    let mut c = sim::JumpConfig::paper_like(Side::Left, 5_007_012);
-    c.hill.gamma = 35f64.to_radians();
-    c.hill.alpha = 10.5f64.to_radians();
-    c.hill.azimuth = 200f64.to_radians();
-    c.field_ned = [21.253646850585938, 1.2874077558517456, 43.54888916015625];
-    let jump = sim::simulate(&c).unwrap();
-    let flawed = sim::with_flaws(&jump, &Flaws::default());
-    let r = estimate_flawed(&jump, &flawed, &Settings::default());
-    let ratios = error_ratios(&jump, &r);
-    let worst = ratios.iter().copied().fold(0.0, f64::max);
-    let (z, name) = worst_parameter_z(&jump, &r);
-    println!(
-        "conv {} it {} z {z:.2} ({name}) att {worst:.2}",
-        r.converged, r.iterations
+/// The usual bars on one flawed estimate: converged, every sensor parameter within 3.5 σ, the
+/// attitude within 4 achievable σ at every sample — the σ the data allow, at the true θ
+/// (issue #3's definition; the σ the estimate reports is linearised at its own θ, which in the
+/// final rest after a heading error of 2-3 σ can be smaller: README, "One jump past 4 σ").
+/// Returns the worst |z|, the worst error against the achievable σ and against the reported σ.
+fn assert_usual_bars(
+    what: &str,
+    jump: &SimulatedJump,
+    flawed: &sim::FlawedJump,
+    settings: &Settings,
+    r: &MlEstimate,
+) -> [f64; 3] {
+    assert!(r.converged, "{what}: not converged: {:?}", r.warnings);
+    let (z, name) = worst_parameter_z(jump, r);
+    assert!(z <= 3.5, "{what}: {name} is {z:.2} σ from the truth");
+    let limit = achievable_at_truth(jump, flawed, settings);
+    let worst = |v: Vec<f64>| v.into_iter().fold(0.0, f64::max);
+    let ratio = worst(error_ratios_against(jump, r, &limit));
+    assert!(
+        ratio <= 4.0,
+        "{what}: attitude error {ratio:.2} achievable σ (reported ok)"
     );
-    for s in &r.starts {
-        println!("  {s:?}");
+    [z, ratio, worst(error_ratios(jump, r))]
+}
+
+/// Per bridged run of more than 2 samples, the integrated error of the predicted input (the
+/// true rate plus bias against what the estimate used) over the run's `√V`: about unit
+/// variance if the σ the run adds is honest.
+fn prediction_errors(
+    jump: &SimulatedJump,
+    flawed: &sim::FlawedJump,
+    settings: &Settings,
+) -> Vec<f64> {
+    let setup = estimate::prepare(
+        &SkiEuler,
+        &recording_of(flawed),
+        &Phases::from_simulated(jump),
+        &HillGeometry::from(&jump.config.hill),
+        &estimate::simulated_constants(jump),
+        settings,
+    )
+    .expect("prepare");
+    let rate = jump.config.rate;
+    setup
+        .bridged
+        .iter()
+        .filter(|run| run.unknown() > 2)
+        .map(|run| {
+            let j = run.input;
+            let truth = |k: usize| {
+                let i = (setup.time[k] * rate).round() as usize;
+                jump.body_rate[i][j] + jump.errors.gyro_bias[j]
+            };
+            let err = |k: usize| truth(k) - setup.inputs[k * 3 + j];
+            let e: f64 = (run.from..run.to)
+                .map(|k| 0.5 * (err(k) + err(k + 1)) * (setup.time[k + 1] - setup.time[k]))
+                .sum();
+            e / run.variance.sqrt()
+        })
+        .collect()
+}
+
+fn mean_square(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64
+}
+
+/// The jumps of the bars: 10 seeds × both skis.
+fn jumps(first_seed: u64) -> impl Iterator<Item = (u64, Side, SimulatedJump)> {
+    (first_seed..first_seed + 10).flat_map(|seed| {
+        [Side::Left, Side::Right].map(move |side| {
+            let jump = sim::simulate(&paper_config(side, seed)).expect("valid config");
+            (seed, side, jump)
+        })
+    })
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "twenty full estimates: run in release")]
+fn gaps_are_bridged_with_an_honest_growing_sigma() {
+    let settings = gap_settings();
+    let mut worst = [0.0f64; 3];
+    let mut errors = Vec::new();
+    let mut growth = Vec::new();
+    let mut gaps = 0;
+    for (seed, side, jump) in jumps(1) {
+        let flaws = gap_flaws(&jump, seed);
+        let flawed = sim::with_flaws(&jump, &flaws);
+        let r = estimate_flawed(&jump, &flawed, &settings);
+        let what = format!("seed {seed} {side:?}");
+        let bars = assert_usual_bars(&what, &jump, &flawed, &settings, &r);
+        worst = std::array::from_fn(|i| worst[i].max(bars[i]));
+        // In the middle of every placed gap the attitude σ exceeds the σ the same sample has in
+        // the estimate of the recording without flaws.
+        let clean = estimate_flawed(&jump, &sim::with_flaws(&jump, &Flaws::default()), &settings);
+        let trace = |r: &MlEstimate, k: usize| -> f64 {
+            (0..3).map(|s| r.achievable_std[k * 3 + s].powi(2)).sum()
+        };
+        let index = truth_index(&jump, &r);
+        for run in r
+            .bridged
+            .iter()
+            .filter(|g| g.kind == UnknownKind::Gap && g.input == 0)
+        {
+            if run.end - run.start < 0.05 {
+                continue;
+            }
+            let mid = (run.from + run.to) / 2;
+            let (with, without) = (trace(&r, mid), trace(&clean, index[mid]));
+            assert!(
+                with > without,
+                "{what}: gap {:.2}-{:.2} s: σ in its middle {:.3}°, without the gap {:.3}°",
+                run.start,
+                run.end,
+                with.sqrt().to_degrees(),
+                without.sqrt().to_degrees()
+            );
+            growth.push((with / without).sqrt());
+            gaps += 1;
+        }
+        assert!(r.recorded.iter().filter(|&&x| !x).count() > 0);
+        errors.extend(prediction_errors(&jump, &flawed, &settings));
     }
-    for w in &r.warnings {
-        println!("  w: {w}");
+    let ms = mean_square(&errors);
+    growth.sort_by(f64::total_cmp);
+    println!(
+        "gaps: 20 jumps, {gaps} gaps of 0.05-0.5 s and 1 % single samples lost: worst |z| {:.2}, \
+         worst attitude error {:.2} achievable σ ({:.2} of the σ it reports); σ in the middle of a gap / without \
+         it: median {:.2}, largest {:.2}; integrated input error / its σ over {} bridged runs: \
+         mean square {ms:.2}",
+        worst[0],
+        worst[1],
+        worst[2],
+        growth[growth.len() / 2],
+        growth[growth.len() - 1],
+        errors.len()
+    );
+    assert!(gaps >= 80, "{gaps} gaps checked");
+    assert!((0.5..=1.5).contains(&ms), "mean square {ms:.2}");
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "twenty full estimates: run in release")]
+fn a_gyro_clipped_on_the_stop_turn_is_bridged() {
+    let settings = Settings::default();
+    let mut worst = [0.0f64; 3];
+    let mut errors = Vec::new();
+    let mut saturated = 0;
+    for (seed, side, jump) in jumps(1) {
+        let flawed = sim::with_flaws(&jump, &clip_flaws(&jump));
+        let r = estimate_flawed(&jump, &flawed, &settings);
+        let what = format!("seed {seed} {side:?}");
+        let bars = assert_usual_bars(&what, &jump, &flawed, &settings, &r);
+        worst = std::array::from_fn(|i| worst[i].max(bars[i]));
+        let clipped = flawed.clipped.iter().flatten().filter(|&&c| c).count();
+        let bridged: usize = r
+            .bridged
+            .iter()
+            .filter(|b| b.kind == UnknownKind::Saturated)
+            .map(|b| b.unknown())
+            .sum();
+        assert_eq!(bridged, clipped, "{what}: every clipped sample is bridged");
+        assert!(r.warnings.iter().any(|w| w.contains("saturated samples")));
+        saturated += clipped;
+        errors.extend(prediction_errors(&jump, &flawed, &settings));
     }
+    let ms = mean_square(&errors);
+    println!(
+        "saturation: 20 jumps, {saturated} clipped readings: worst |z| {:.2}, worst \
+         attitude error {:.2} achievable σ ({:.2} of the σ it reports); integrated input error / \
+         its σ over {} bridged runs: mean square {ms:.2}",
+        worst[0],
+        worst[1],
+        worst[2],
+        errors.len()
+    );
+    assert!((0.5..=1.5).contains(&ms), "mean square {ms:.2}");
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "twenty full estimates: run in release")]
+fn magnetic_disturbances_are_flagged_and_left_out() {
+    let settings = Settings::default();
+    let mut worst = [0.0f64; 3];
+    let (mut disturbed, mut caught, mut flagged, mut clean_flagged) = (0, 0, 0, 0);
+    for (seed, side, jump) in jumps(1) {
+        let flawed = sim::with_flaws(&jump, &anomaly_flaws(&jump, seed));
+        let r = estimate_flawed(&jump, &flawed, &settings);
+        let what = format!("seed {seed} {side:?}");
+        let bars = assert_usual_bars(&what, &jump, &flawed, &settings, &r);
+        worst = std::array::from_fn(|i| worst[i].max(bars[i]));
+        let size = |k: usize| {
+            flawed.disturbance[k]
+                .iter()
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+        };
+        let mut flag = vec![false; r.time.len()];
+        for d in &r.disturbances {
+            flag[d.first..=d.last].fill(true);
+        }
+        // Above 3 µT (3 σ of the magnetometer) a reading is disturbed; below 0.5 µT it is clean.
+        let (d, c) = (0..flag.len())
+            .filter(|&k| size(k) > 3.0)
+            .fold((0, 0), |(d, c), k| (d + 1, c + usize::from(flag[k])));
+        let wrong = (0..flag.len())
+            .filter(|&k| flag[k] && size(k) < 0.5)
+            .count();
+        assert!(
+            c as f64 >= 0.9 * d as f64,
+            "{what}: {c} of {d} disturbed readings flagged"
+        );
+        assert!(wrong * 50 <= d, "{what}: {wrong} clean readings flagged");
+        (disturbed, caught) = (disturbed + d, caught + c);
+        flagged += flag.iter().filter(|&&f| f).count();
+        clean_flagged += wrong;
+    }
+    println!(
+        "disturbances: 20 jumps: worst |z| {:.2}, worst attitude error {:.2} achievable σ ({:.2} \
+         of the σ it reports); {caught} of {disturbed} readings disturbed by more than 3 µT flagged, \
+         {clean_flagged} of the {flagged} flagged disturbed by less than 0.5 µT",
+        worst[0], worst[1], worst[2]
+    );
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "full estimates: run in release")]
+fn a_gap_longer_than_the_limit_is_an_error_that_says_so() {
+    let jump = sim::simulate(&paper_config(Side::Left, 3)).unwrap();
+    let p = &jump.phases;
+    let flaws = Flaws {
+        gaps: vec![(p.takeoff + 0.5, p.takeoff + 1.2)],
+        ..Flaws::default()
+    };
+    let flawed = sim::with_flaws(&jump, &flaws);
+    let err = estimate::estimate(
+        &SkiEuler,
+        &recording_of(&flawed),
+        &Phases::from_simulated(&jump),
+        &HillGeometry::from(&jump.config.hill),
+        &estimate::simulated_constants(&jump),
+        &Settings::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("0.70 s apart beyond the sampling step, more than the 0.50 s"),
+        "{err}"
+    );
 }

@@ -101,3 +101,50 @@ pub fn paper_config(side: telemark_estimator::sim::Side, seed: u64) -> JumpConfi
     c.hill.azimuth = f64::to_radians(azimuth);
     c
 }
+
+/// The achievable limit of a flawed recording (issue #3's definition): the achievable attitude
+/// σ of the smoother run at the true θ (the true noise; the pseudo attitude, exact in the
+/// simulator, at the floor of its σ), `N × 3` on the bridged time axis.
+pub fn achievable_at_truth(
+    jump: &SimulatedJump,
+    flawed: &FlawedJump,
+    settings: &Settings,
+) -> Vec<f64> {
+    use telemark_estimator::estimate::NoiseTarget;
+    let setup = estimate::prepare(
+        &SkiEuler,
+        &recording_of(flawed),
+        &Phases::from_simulated(jump),
+        &HillGeometry::from(&jump.config.hill),
+        &estimate::simulated_constants(jump),
+        settings,
+    )
+    .expect("prepare");
+    let mut theta = jump.attitude[0].to_vec();
+    theta.extend(true_parameters(jump));
+    let noise = &jump.config.noise;
+    for (a, p) in setup.noise.parameters.iter().enumerate() {
+        let sigma = match &p.target {
+            NoiseTarget::Inputs { classes, .. } => noise.gyro_in(classes[0]),
+            NoiseTarget::Output { .. } => noise.mag,
+            NoiseTarget::Pseudo { .. } => setup.bounds.lower[setup.noise.first + a].exp(),
+        };
+        theta.push(sigma.ln());
+    }
+    estimate::limit_at(&SkiEuler, &setup, &theta, &Default::default())
+        .expect("information at the truth")
+        .achievable_std
+}
+
+/// Per sample, the largest |attitude error| over `sigma` (`N × 3`) of the three angles.
+pub fn error_ratios_against(jump: &SimulatedJump, r: &MlEstimate, sigma: &[f64]) -> Vec<f64> {
+    truth_index(jump, r)
+        .iter()
+        .enumerate()
+        .map(|(k, &j)| {
+            (0..3)
+                .map(|s| wrap(r.state(k)[s] - jump.attitude[j][s]).abs() / sigma[k * 3 + s])
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
