@@ -116,6 +116,10 @@ enum Command {
         max_iterations: Option<usize>,
         #[command(flatten)]
         noise: NoiseArgs,
+        /// The longest gap (lost samples) that is bridged, in seconds of missing time, at most
+        /// 2; a longer one is an error.
+        #[arg(long, value_name = "SECONDS", default_value_t = telemark::formats::recording::DEFAULT_MAX_GAP_S)]
+        max_gap: f64,
     },
     /// Estimate every recording of a camp manifest in parallel into OUT/<id>/, and write
     /// OUT/summary.csv (OUT/summary-K-of-N.csv with --shard). Exit status 1 if any failed.
@@ -494,6 +498,7 @@ fn run(cli: Cli) -> Result<()> {
             mag_unit,
             max_iterations,
             noise,
+            max_gap,
         } => {
             use telemark::commands::{
                 EstimateOptions, Outcome, estimate_recording, parse_bound, parse_cost,
@@ -520,6 +525,8 @@ fn run(cli: Cli) -> Result<()> {
                     .collect::<Result<_>>()?,
                 max_iterations,
                 noise: noise.settings()?,
+                max_gap: telemark::formats::recording::check_max_gap(max_gap)
+                    .map_err(|e| anyhow::anyhow!("--max-gap: {e}"))?,
             };
             match estimate_recording(&recording, phases.as_deref(), &opts, &out)? {
                 Outcome::Single(e) => report_estimate(&recording, None, &e, &out),

@@ -286,6 +286,9 @@ fn params_json(dir: &Path) -> Vec<u8> {
         cost_mode: "pem".into(),
         sensitivities: "analytic".into(),
         noise_mode: "estimate".into(),
+        bridged: Vec::new(),
+        magnetic_disturbances: Vec::new(),
+        starts: Vec::new(),
         consistency: Default::default(),
         noise_used: vec![Parameter {
             name: "mag_x_noise".into(),

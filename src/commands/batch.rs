@@ -177,6 +177,9 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
             .noise
             .settings()
             .map_err(|e| anyhow::anyhow!("{}: [defaults] {e}", manifest.display()))?,
+        max_gap: d
+            .max_gap
+            .unwrap_or(crate::formats::recording::DEFAULT_MAX_GAP_S),
     };
     let chosen: Vec<&CampRecording> = camp
         .recordings

@@ -16,12 +16,14 @@ use telemark_models::{Model, Point};
 use crate::formats::field::{Date, reference_field};
 use crate::formats::hill::Hill;
 use crate::formats::output::{
-    AttitudeRow, ClassReport, ConsistencyReport, NOISE_COLUMNS, NoiseValue, PARAMETERS, Parameter,
-    Params, Status, write_attitude, write_params,
+    AttitudeRow, BridgedReport, ClassReport, ConsistencyReport, DisturbanceReport, NOISE_COLUMNS,
+    NoiseValue, PARAMETERS, Parameter, Params, StartReport, Status, write_attitude, write_params,
 };
 use crate::formats::phases::{Phases, parse_phases};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{Recording, Units, check_mag_norm, parse_recording};
+use crate::formats::recording::{
+    Recording, Units, check_mag_norm, parse_recording_with_gaps, saturated_samples,
+};
 use crate::formats::shown;
 
 mod sources;
@@ -59,6 +61,8 @@ pub struct EstimateOptions {
     /// Levenberg-Marquardt iteration limit; `None` = the estimator's default (50).
     pub max_iterations: Option<usize>,
     pub noise: NoiseSettings,
+    /// The longest gap bridged, s of missing time (`--max-gap`).
+    pub max_gap: f64,
 }
 
 /// What an estimate wrote, kept in memory for `batch` and `demo`.
@@ -167,14 +171,15 @@ fn wrap_deg(x: f64) -> f64 {
     (x + 180.0).rem_euclid(360.0) - 180.0
 }
 
-/// The recording's channels, named as the model's inputs and outputs.
+/// The recording's channels, named as the model's inputs and outputs, the saturated gyro
+/// readings marked.
 fn channels(rec: &Recording) -> est::Recording {
     let mut r = est::Recording::new(rec.time.clone());
-    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-        r = r.with_channel(
-            &format!("gyro_{axis}"),
-            rec.gyro.iter().map(|v| v[i]).collect(),
-        );
+    let saturated = saturated_samples(rec);
+    for (i, (axis, saturated)) in ["x", "y", "z"].iter().zip(saturated).enumerate() {
+        let gyro = format!("gyro_{axis}");
+        r = r.with_channel(&gyro, rec.gyro.iter().map(|v| v[i]).collect());
+        r = r.with_saturated(&gyro, saturated);
         r = r.with_channel(
             &format!("mag_{axis}"),
             rec.mag.iter().map(|v| v[i]).collect(),
@@ -376,7 +381,7 @@ pub fn estimate_recording(
     let model = telemark_models::by_name(MODEL)
         .ok_or_else(|| anyhow!("the model `{MODEL}` is not compiled in"))?;
     let sources = read_sources(recording, phases, opts)?;
-    let rec = parse_recording(recording, &sources.recording, opts.units)?;
+    let rec = parse_recording_with_gaps(recording, &sources.recording, opts.units, opts.max_gap)?;
     let mut jumps = match (phases, &sources.phases) {
         (Some(path), Some(bytes)) => {
             let mut phases = parse_phases(path, bytes)?;
@@ -500,6 +505,7 @@ fn estimate_jump(
             })
             .collect(),
         noise: opts.noise.clone(),
+        max_gap: opts.max_gap,
         ..Settings::default()
     };
     let mut settings = settings;
@@ -565,10 +571,34 @@ fn estimate_jump(
         })
         .collect();
 
-    let n = r.time.len();
-    let mut attitude_deg = Vec::with_capacity(n);
-    let mut attitude_std_deg = Vec::with_capacity(n);
-    for k in 0..n {
+    params.bridged = bridged_report(model, &r);
+    params.magnetic_disturbances = r
+        .disturbances
+        .iter()
+        .map(|d| DisturbanceReport {
+            from_s: d.start,
+            to_s: d.end,
+            samples: d.samples,
+            peak_nis: d.peak,
+        })
+        .collect();
+    params.starts = r
+        .starts
+        .iter()
+        .map(|s| StartReport {
+            start: s.label.clone(),
+            cost: s.cost,
+            iterations: s.iterations,
+            explained: s.unexplained.is_none(),
+            kept: s.kept,
+        })
+        .collect();
+
+    // One row per recorded sample: the samples inserted to bridge a gap stay internal.
+    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
+    let mut attitude_deg = Vec::with_capacity(recorded.len());
+    let mut attitude_std_deg = Vec::with_capacity(recorded.len());
+    for &k in &recorded {
         let x = r.state(k);
         attitude_deg.push([
             wrap_deg(x[0].to_degrees()),
@@ -578,11 +608,12 @@ fn estimate_jump(
         let s = &r.achievable_std[k * r.nx..k * r.nx + 3];
         attitude_std_deg.push([s[0], s[1], s[2]].map(f64::to_degrees));
     }
-    let rows: Vec<AttitudeRow> = (0..n)
-        .map(|k| AttitudeRow {
-            time_s: r.time[k],
-            angles_deg: attitude_deg[k],
-            std_deg: attitude_std_deg[k],
+    let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
+    let rows: Vec<AttitudeRow> = (0..recorded.len())
+        .map(|j| AttitudeRow {
+            time_s: time[j],
+            angles_deg: attitude_deg[j],
+            std_deg: attitude_std_deg[j],
         })
         .collect();
 
@@ -596,6 +627,7 @@ fn estimate_jump(
         geometry: &geometry,
         field,
         estimate: &r,
+        recorded: &recorded,
         attitude_deg: &attitude_deg,
         attitude_std_deg: &attitude_std_deg,
         // The initial attitude by its σ in degrees, the sensor parameters by their relative σ.
@@ -630,7 +662,7 @@ fn estimate_jump(
         std,
         rel_std,
         takeoff: phases.takeoff,
-        time: r.time.clone(),
+        time,
         attitude_deg,
         attitude_std_deg,
         noise,
@@ -703,9 +735,44 @@ fn params_json(
             within: r.consistency.all_within(),
         },
         noise_used: Vec::new(),
+        bridged: Vec::new(),
+        magnetic_disturbances: Vec::new(),
+        starts: Vec::new(),
         log,
         provenance: None,
     }
+}
+
+/// `params.json`'s `bridged`: a gap once with all its inputs, saturated readings per axis,
+/// each with the largest achievable attitude σ inside.
+fn bridged_report(model: &dyn Model, r: &MlEstimate) -> Vec<BridgedReport> {
+    let mut out: Vec<(usize, usize, BridgedReport)> = Vec::new();
+    for run in &r.bridged {
+        let input = model.inputs()[run.input].name.to_owned();
+        if let Some((_, _, b)) = out
+            .iter_mut()
+            .find(|(f, t, b)| (*f, *t) == (run.from, run.to) && b.kind == run.kind.name())
+        {
+            b.inputs.push(input);
+            continue;
+        }
+        let inside = (run.from + 1..run.to)
+            .flat_map(|k| r.achievable_std[k * r.nx..k * r.nx + 3].iter().copied())
+            .fold(0.0, f64::max);
+        out.push((
+            run.from,
+            run.to,
+            BridgedReport {
+                kind: run.kind.name().to_owned(),
+                inputs: vec![input],
+                from_s: run.start,
+                to_s: run.end,
+                samples: run.unknown(),
+                max_std_deg: inside.to_degrees(),
+            },
+        ));
+    }
+    out.into_iter().map(|(_, _, b)| b).collect()
 }
 
 /// The unit of a [`NOISE_COLUMNS`] column as `params.json` gives it.
@@ -823,6 +890,9 @@ mod report_inputs {
         /// Reference field in the hill frame, µT.
         pub field: [f64; 3],
         pub estimate: &'a MlEstimate,
+        /// The estimate's samples that were recorded, in order: the recording's samples.
+        pub recorded: &'a [usize],
+        /// Per recorded sample.
         pub attitude_deg: &'a [[f64; 3]],
         pub attitude_std_deg: &'a [[f64; 3]],
         pub initial_attitude_std_deg: Vec<(String, Option<f64>)>,
@@ -833,19 +903,22 @@ mod report_inputs {
     /// Writes `report.svg` with `crate::report`.
     pub(super) fn write(path: &Path, i: &Inputs) -> Result<()> {
         let r = i.estimate;
-        let nx = r.nx;
-        let n = r.time.len();
+        let n = i.recorded.len();
+        let time: Vec<f64> = i.recorded.iter().map(|&k| r.time[k]).collect();
         let z = est::build_measurements(i.model, i.input, i.est_phases, i.geometry)?;
         let pseudo_deg: Vec<[f64; 3]> = (0..n)
             .map(|k| [0, 1, 2].map(|s| z.get(k, s).map_or(f64::NAN, f64::to_degrees)))
             .collect();
-        let p = &r.theta[nx..nx + i.model.np()];
+        let p = &r.theta[r.nx..r.nx + i.model.np()];
         let mut g = vec![0.0; i.model.ny()];
-        let mag_estimated: Vec<[f64; 3]> = (0..n)
-            .map(|k| {
+        let mag_estimated: Vec<[f64; 3]> = i
+            .recorded
+            .iter()
+            .zip(&i.recording.gyro)
+            .map(|(&k, gyro)| {
                 let at = Point {
                     x: r.state(k),
-                    u: &i.recording.gyro[k],
+                    u: gyro,
                     p,
                     c: &i.field,
                 };
@@ -872,13 +945,13 @@ mod report_inputs {
         let truth_path = truth_path(&i.recording.path);
         let truth: Option<Vec<[f64; 3]>> = if truth_path.is_file() {
             let t = crate::formats::truth::load_truth_attitude(&truth_path)?;
-            crate::formats::truth::attitude_at(&t, &r.time)
+            crate::formats::truth::attitude_at(&t, &time)
         } else {
             None
         };
         let data = crate::report::ReportData {
             title: i.title.clone(),
-            time: &r.time,
+            time: &time,
             attitude_deg: i.attitude_deg,
             attitude_std_deg: i.attitude_std_deg,
             pseudo_deg: &pseudo_deg,

@@ -14,6 +14,7 @@
 //! gyro_noise = 0.02                # with noise = "fixed": rad/s, or "track=0.05,flight=0.01"
 //! mag_noise = 0.5                  #   µT
 //! pseudo_noise_deg = 1.0           #   degrees
+//! max_gap = 0.5                    # longest gap (lost samples) bridged, s (at most 2)
 //!
 //! [[recording]]
 //! id = "a1-j1-left"                # becomes the output folder DIR/<id>/
@@ -69,6 +70,8 @@ pub struct Defaults {
     pub mag_ref_ned_ut: Option<[f64; 3]>,
     /// Checked at load (`noise.settings()` succeeds).
     pub noise: NoiseOptions,
+    /// The longest gap bridged, s.
+    pub max_gap: Option<f64>,
 }
 
 /// One `[[recording]]` entry.
@@ -107,6 +110,7 @@ struct RawDefaults {
     gyro_noise: Option<Spanned<toml::Value>>,
     mag_noise: Option<Spanned<toml::Value>>,
     pseudo_noise_deg: Option<Spanned<toml::Value>>,
+    max_gap: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -294,6 +298,11 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
             defaults.mag_ref_ned_ut = Some([n, e, d]);
         }
         defaults.noise = noise_defaults(d, text, &invalid)?;
+        if let Some(g) = &d.max_gap {
+            let v = super::recording::check_max_gap(*g.get_ref())
+                .map_err(|e| invalid(span_line(text, g), "max_gap", e))?;
+            defaults.max_gap = Some(v);
+        }
     }
     if defaults.mag_ref_ned_ut.is_none() {
         field::field_ned(&hill, date).map_err(|e| match e {

@@ -123,14 +123,15 @@ pub enum FormatError {
         time: f64,
     },
 
-    /// Too many consecutive samples are missing for the gyro integration to bridge them.
+    /// A gap longer than the estimator bridges (`--max-gap`).
     #[error(
-        "{}:{line}: column `time_s`: gap from {} s to {} s, about {} samples missing at the median step of {} s (at most {max} may be missing)",
+        "{}:{line}: column `time_s`: gap from {} s to {} s: {} s without samples beyond the median step of {} s, more than the {} s that are bridged (--max-gap, or `max_gap` in a camp's [defaults])",
         .path.display(),
         shown(*.from),
         shown(*.to),
-        rounded(*.missing as f64, 3),
-        rounded(*.step, 3)
+        rounded(*.missing, 3),
+        rounded(*.step, 3),
+        rounded(*.max, 3)
     )]
     Gap {
         path: PathBuf,
@@ -138,8 +139,10 @@ pub enum FormatError {
         from: f64,
         to: f64,
         step: f64,
-        missing: u64,
-        max: u64,
+        /// Time without samples beyond one step, s.
+        missing: f64,
+        /// The longest gap bridged, s.
+        max: f64,
     },
 
     /// Too short to estimate anything. `line` is where the file ends.
@@ -152,21 +155,6 @@ pub enum FormatError {
         line: u64,
         found: usize,
         minimum: usize,
-    },
-
-    /// A gyro axis sits at its extreme value for several samples: the sensor clipped, so the
-    /// integrated attitude is wrong from there on.
-    #[error(
-        "{}:{line}: column `{column}`: the gyro looks saturated: {run} consecutive samples equal its extreme value {} rad/s",
-        .path.display(),
-        rounded(*.value, 4)
-    )]
-    SaturatedGyro {
-        path: PathBuf,
-        line: u64,
-        column: String,
-        value: f64,
-        run: usize,
     },
 
     /// The magnetometer's typical norm is far from the Earth's field: usually a unit mistake.
@@ -453,28 +441,28 @@ mod tests {
             path: "r.csv".into(),
             line: 21,
             from: 0.18,
-            to: 0.25,
+            to: 0.85,
             step: 0.009999999999990905,
-            missing: 6,
-            max: 5,
+            missing: 0.660000000000001,
+            max: 0.5,
         };
         assert_eq!(
             e.to_string(),
-            "r.csv:21: column `time_s`: gap from 0.18 s to 0.25 s, about 6 samples missing at the median step of 0.01 s (at most 5 may be missing)"
+            "r.csv:21: column `time_s`: gap from 0.18 s to 0.85 s: 0.66 s without samples beyond the median step of 0.01 s, more than the 0.5 s that are bridged (--max-gap, or `max_gap` in a camp's [defaults])"
         );
-        // Found by fuzzing: a time of 1e308 s printed the saturated count of 20 digits.
+        // Found by fuzzing: a time of 1e308 s printed a count of 20 digits.
         let e = FormatError::Gap {
             path: "r.csv".into(),
             line: 81,
             from: 0.78,
             to: 1e308,
             step: 0.01,
-            missing: u64::MAX - 1,
-            max: 5,
+            missing: 1e308,
+            max: 0.5,
         };
         assert!(
             e.to_string()
-                .contains("gap from 0.78 s to 1e308 s, about 1.84e19 samples missing"),
+                .contains("gap from 0.78 s to 1e308 s: 1e308 s without samples"),
             "{e}"
         );
     }

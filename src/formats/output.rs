@@ -133,11 +133,65 @@ pub struct Params {
     /// paper's), with the Cramér-Rao σ where estimated: what `summary.csv` shows.
     #[serde(default)]
     pub noise_used: Vec<Parameter>,
+    /// The stretches where inputs were not measured and were bridged (issue 15): gaps, and
+    /// the saturated readings of each gyro axis.
+    #[serde(default)]
+    pub bridged: Vec<BridgedReport>,
+    /// The stretches whose magnetometer readings were left out as disturbances.
+    #[serde(default)]
+    pub magnetic_disturbances: Vec<DisturbanceReport>,
+    /// The starts of the fit (one unless the first did not explain the data).
+    #[serde(default)]
+    pub starts: Vec<StartReport>,
     /// Human-readable notes of the run (warnings, iteration log), in order.
     pub log: Vec<String>,
     /// What the outputs were made from (absent in files of older versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+}
+
+/// One bridged stretch of `params.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BridgedReport {
+    /// `gap` (samples lost: every input and the magnetometer) or `saturated` (one gyro axis
+    /// clipped at its range).
+    pub kind: String,
+    /// The inputs without readings (`gyro_x`, …).
+    pub inputs: Vec<String>,
+    /// The last recorded sample before the stretch and the first after it, s.
+    pub from_s: f64,
+    pub to_s: f64,
+    /// Samples without the inputs: lost (for a gap; they are not in `attitude.csv`) or
+    /// saturated.
+    pub samples: usize,
+    /// The largest achievable attitude σ over roll, pitch and yaw inside the stretch, degrees.
+    pub max_std_deg: f64,
+}
+
+/// One stretch of `params.json`'s `magnetic_disturbances`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DisturbanceReport {
+    /// First and last sample left out, s.
+    pub from_s: f64,
+    pub to_s: f64,
+    /// Samples whose magnetometer readings were left out.
+    pub samples: usize,
+    /// The largest normalised innovation squared among them (χ² with 3 degrees of freedom for
+    /// an undisturbed reading).
+    pub peak_nis: f64,
+}
+
+/// One start of `params.json`'s `starts`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartReport {
+    /// Where the fit started, in words.
+    pub start: String,
+    pub cost: f64,
+    pub iterations: usize,
+    /// The fit explains the data (see the log for why not, if not).
+    pub explained: bool,
+    /// This fit is the estimate.
+    pub kept: bool,
 }
 
 /// `params.json`'s `consistency`: per noise class, `Σ ν_kᵀ S_k⁻¹ ν_k / Σ m_k` of the
@@ -424,6 +478,27 @@ mod tests {
             cost_mode: "paper".into(),
             sensitivities: "analytic".into(),
             noise_mode: "estimate".into(),
+            bridged: vec![BridgedReport {
+                kind: "gap".into(),
+                inputs: vec!["gyro_x".into(), "gyro_y".into(), "gyro_z".into()],
+                from_s: 12.5,
+                to_s: 12.81,
+                samples: 30,
+                max_std_deg: 1.25,
+            }],
+            magnetic_disturbances: vec![DisturbanceReport {
+                from_s: 4.0,
+                to_s: 5.25,
+                samples: 126,
+                peak_nis: 1830.5,
+            }],
+            starts: vec![StartReport {
+                start: "the initial guess".into(),
+                cost: -2100.25,
+                iterations: 6,
+                explained: true,
+                kept: true,
+            }],
             consistency: ConsistencyReport {
                 band: 0.999,
                 classes: vec![ClassReport {
@@ -460,9 +535,30 @@ mod tests {
             "sensitivities",
             "noise_mode",
             "consistency",
+            "bridged",
+            "magnetic_disturbances",
+            "starts",
             "log",
         ] {
             assert!(v.get(key).is_some(), "{key}");
+        }
+        for (list, keys) in [
+            (
+                "bridged",
+                &["kind", "inputs", "from_s", "to_s", "samples", "max_std_deg"][..],
+            ),
+            (
+                "magnetic_disturbances",
+                &["from_s", "to_s", "samples", "peak_nis"],
+            ),
+            (
+                "starts",
+                &["start", "cost", "iterations", "explained", "kept"],
+            ),
+        ] {
+            for key in keys {
+                assert!(v[list][0].get(key).is_some(), "{list}: {key}");
+            }
         }
         let first = &v["parameters"][0];
         for key in ["name", "unit", "value", "std", "rel_std"] {
@@ -517,6 +613,9 @@ mod tests {
                 cost_mode: "pem".into(),
                 sensitivities: "analytic".into(),
                 noise_mode: "estimate".into(),
+                bridged: Vec::new(),
+                magnetic_disturbances: Vec::new(),
+                starts: Vec::new(),
                 consistency: ConsistencyReport::default(),
                 noise_used: NOISE_COLUMNS
                     .iter()

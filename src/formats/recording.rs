@@ -7,9 +7,11 @@
 //! are converted at load, so everything after loading works in the estimator's units.
 //!
 //! Loading rejects what would silently spoil an estimate: non-numbers, NaN or infinity, time
-//! that is not strictly increasing, gaps the integration cannot bridge, too few samples and a
-//! saturated gyro. The magnetometer's norm is checked against the reference field separately
-//! ([`check_mag_norm`]), since that needs the hill and the date.
+//! that is not strictly increasing, gaps longer than the estimator bridges (`--max-gap`), too
+//! few samples. A saturated gyro is not an error: [`saturated_samples`] finds the clipped
+//! readings, which the estimator bridges like lost samples. The magnetometer's norm is checked
+//! against the reference field separately ([`check_mag_norm`]), since that needs the hill and
+//! the date.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -26,8 +28,15 @@ pub const COLUMNS: [&str; 10] = [
 /// Fewer samples than this cannot hold an in-run, a flight and a static window.
 pub const MIN_SAMPLES: usize = 50;
 
-/// At most this many consecutive samples may be missing (at the median sampling step).
-pub const MAX_MISSING_SAMPLES: u64 = 5;
+/// The longest gap bridged unless `--max-gap` says otherwise, s of missing time.
+pub const DEFAULT_MAX_GAP_S: f64 = telemark_estimator::estimate::DEFAULT_MAX_GAP;
+
+/// The largest `--max-gap` accepted, s: the bridged σ was validated on gaps up to 0.5 s (README,
+/// "Real recordings"); over seconds the attitude in a gap is a guess of the motion.
+pub const MAX_GAP_LIMIT_S: f64 = 2.0;
+
+/// An interval longer than this many median steps is a gap (as the estimator counts it).
+const GAP_STEPS: f64 = 1.5;
 
 /// A gyro axis equal to its extreme value for this many consecutive samples is saturated.
 pub const SATURATION_RUN: usize = 5;
@@ -168,7 +177,20 @@ pub struct Units {
     pub mag: MagUnit,
 }
 
-/// Loads and checks a recording, converting to rad/s and µT.
+/// `--max-gap` (and the camp's `max_gap`): finite, not negative, at most [`MAX_GAP_LIMIT_S`].
+pub fn check_max_gap(seconds: f64) -> Result<f64, String> {
+    if seconds.is_finite() && (0.0..=MAX_GAP_LIMIT_S).contains(&seconds) {
+        Ok(seconds)
+    } else {
+        Err(format!(
+            "{} s is not a gap length from 0 to {MAX_GAP_LIMIT_S} s",
+            shown(seconds)
+        ))
+    }
+}
+
+/// Loads and checks a recording, converting to rad/s and µT; gaps up to the default
+/// [`DEFAULT_MAX_GAP_S`].
 pub fn load_recording(path: &Path, units: Units) -> Result<Recording, FormatError> {
     let bytes = super::read_bytes(path)?;
     parse_recording(path, &bytes, units)
@@ -176,6 +198,16 @@ pub fn load_recording(path: &Path, units: Units) -> Result<Recording, FormatErro
 
 /// As [`load_recording`], from the file's bytes; `path` is what messages name.
 pub fn parse_recording(path: &Path, bytes: &[u8], units: Units) -> Result<Recording, FormatError> {
+    parse_recording_with_gaps(path, bytes, units, DEFAULT_MAX_GAP_S)
+}
+
+/// As [`parse_recording`], with gaps up to `max_gap` s of missing time.
+pub fn parse_recording_with_gaps(
+    path: &Path,
+    bytes: &[u8],
+    units: Units,
+    max_gap: f64,
+) -> Result<Recording, FormatError> {
     let mut rec = Recording {
         path: path.to_path_buf(),
         time: Vec::new(),
@@ -209,8 +241,7 @@ pub fn parse_recording(path: &Path, bytes: &[u8], units: Units) -> Result<Record
         lines.push(line);
         Ok(())
     })?;
-    check_time(&rec, &lines, end)?;
-    check_saturation(&rec, &lines)?;
+    check_time(&rec, &lines, end, max_gap)?;
     Ok(rec)
 }
 
@@ -265,7 +296,12 @@ pub fn check_mag_norm(
     })
 }
 
-fn check_time(rec: &Recording, lines: &[u64], end: TableEnd) -> Result<(), FormatError> {
+fn check_time(
+    rec: &Recording,
+    lines: &[u64],
+    end: TableEnd,
+    max_gap: f64,
+) -> Result<(), FormatError> {
     let t = &rec.time;
     for i in 1..t.len() {
         if t[i] <= t[i - 1] {
@@ -289,49 +325,46 @@ fn check_time(rec: &Recording, lines: &[u64], end: TableEnd) -> Result<(), Forma
     steps.sort_by(f64::total_cmp);
     let step = steps[steps.len() / 2];
     for i in 1..t.len() {
-        let missing = (((t[i] - t[i - 1]) / step).round() as u64).saturating_sub(1);
-        if missing > MAX_MISSING_SAMPLES {
+        let dt = t[i] - t[i - 1];
+        // As the estimator bridges it: the time without samples beyond one step.
+        if dt > GAP_STEPS * step && dt - step > max_gap + 0.5 * step {
             return Err(FormatError::Gap {
                 path: rec.path.clone(),
                 line: lines[i],
                 from: t[i - 1],
                 to: t[i],
                 step,
-                missing,
-                max: MAX_MISSING_SAMPLES,
+                missing: dt - step,
+                max: max_gap,
             });
         }
     }
     Ok(())
 }
 
-fn check_saturation(rec: &Recording, lines: &[u64]) -> Result<(), FormatError> {
-    for axis in 0..3 {
+/// Per gyro axis, its saturated readings (empty for an axis that does not saturate): an axis
+/// that holds its extreme value (at least [`SATURATION_MIN_RATE`]) for [`SATURATION_RUN`]
+/// consecutive samples clipped there, and every reading at that extreme, of either sign, is
+/// clipped.
+pub fn saturated_samples(rec: &Recording) -> [Vec<bool>; 3] {
+    std::array::from_fn(|axis| {
         let extreme = rec.gyro.iter().map(|g| g[axis].abs()).fold(0.0, f64::max);
         if extreme < SATURATION_MIN_RATE {
-            continue;
+            return Vec::new();
         }
+        let at_extreme: Vec<bool> = rec.gyro.iter().map(|g| g[axis].abs() == extreme).collect();
         let mut run = 0;
-        for (i, g) in rec.gyro.iter().enumerate() {
-            let at_extreme = g[axis].abs() == extreme;
-            run = if at_extreme && i > 0 && run > 0 && g[axis] == rec.gyro[i - 1][axis] {
+        let clipped = (0..rec.gyro.len()).any(|i| {
+            let same = i > 0 && rec.gyro[i][axis] == rec.gyro[i - 1][axis];
+            run = if at_extreme[i] && same && run > 0 {
                 run + 1
             } else {
-                usize::from(at_extreme)
+                usize::from(at_extreme[i])
             };
-            if run == SATURATION_RUN {
-                let first = i + 1 - SATURATION_RUN;
-                return Err(FormatError::SaturatedGyro {
-                    path: rec.path.clone(),
-                    line: lines[first],
-                    column: COLUMNS[1 + axis].to_string(),
-                    value: g[axis],
-                    run,
-                });
-            }
-        }
-    }
-    Ok(())
+            run >= SATURATION_RUN
+        });
+        if clipped { at_extreme } else { Vec::new() }
+    })
 }
 
 /// Writes a recording in the canonical column order, in rad/s and µT (for `simulate` and
@@ -622,33 +655,40 @@ mod tests {
     }
 
     #[test]
-    fn gaps_longer_than_five_samples_are_rejected() {
-        let text = csv_text(80);
+    fn gaps_longer_than_the_limit_are_rejected() {
+        let text = csv_text(200);
         let mut lines: Vec<&str> = text.lines().collect();
-        // Remove 6 samples (lines 21..=26): the sample on (old) line 27 follows a gap.
-        lines.drain(20..26);
+        // Remove 51 samples (lines 21..=71): 0.51 s missing from 0.18 s to 0.70 s.
+        lines.drain(20..71);
         let (_d, r) = load(&(lines.join("\n") + "\n"));
         let e = r.unwrap_err();
+        assert!(matches!(e, FormatError::Gap { line: 21, .. }), "{e:?}");
         assert!(
-            matches!(
-                e,
-                FormatError::Gap {
-                    line: 21,
-                    missing: 6,
-                    ..
-                }
+            e.to_string().ends_with(
+                "rec.csv:21: column `time_s`: gap from 0.18 s to 0.7 s: 0.51 s without samples beyond the median step of 0.01 s, more than the 0.5 s that are bridged (--max-gap, or `max_gap` in a camp's [defaults])"
             ),
-            "{e:?}"
+            "{e}"
         );
-        assert!(
-            e.to_string()
-                .contains("rec.csv:21: column `time_s`: gap from 0.18 s to 0.25 s")
-        );
-        // Five missing samples are bridged.
+        // 0.5 s missing are bridged by default, and more with a higher limit.
         let mut lines: Vec<&str> = text.lines().collect();
-        lines.drain(20..25);
+        lines.drain(20..70);
         let (_d, r) = load(&(lines.join("\n") + "\n"));
-        assert_eq!(r.unwrap().time.len(), 75);
+        assert_eq!(r.unwrap().time.len(), 150);
+        let mut lines: Vec<&str> = text.lines().collect();
+        lines.drain(20..71);
+        let bytes = lines.join("\n") + "\n";
+        let r = parse_recording_with_gaps(
+            Path::new("rec.csv"),
+            bytes.as_bytes(),
+            Units::default(),
+            0.6,
+        );
+        assert_eq!(r.unwrap().time.len(), 149);
+        assert!(check_max_gap(0.6).is_ok());
+        assert_eq!(
+            check_max_gap(5.0).unwrap_err(),
+            "5 s is not a gap length from 0 to 2 s"
+        );
     }
 
     #[test]
@@ -681,28 +721,24 @@ mod tests {
     }
 
     #[test]
-    fn saturated_gyro_is_detected() {
+    fn saturated_gyro_readings_are_found_not_refused() {
         let mut text = csv_text(60);
-        // gyro_z clipped at -34.9 rad/s (2000 °/s) on lines 31..=36.
-        for line in 31..=36 {
+        // gyro_z clipped at -34.9 rad/s (2000 °/s) on lines 31..=36, once more on line 40 and at
+        // +34.9 on line 45.
+        for (line, v) in (31..=36)
+            .map(|l| (l, -34.9))
+            .chain([(40, -34.9), (45, 34.9)])
+        {
             let t = (line - 2) as f64 * 0.01;
-            text = with_line(
-                &text,
-                line,
-                &format!("{t:.2},0.1,0.2,-34.9,0,0,-9.8,20,0,43"),
-            );
+            text = with_line(&text, line, &format!("{t:.2},0.1,0.2,{v},0,0,-9.8,20,0,43"));
         }
         let (_d, r) = load(&text);
-        let e = r.unwrap_err();
-        assert!(
-            matches!(&e, FormatError::SaturatedGyro { line: 31, column, run: 5, .. } if column == "gyro_z"),
-            "{e:?}"
-        );
-        assert!(
-            e.to_string()
-                .contains("rec.csv:31: column `gyro_z`: the gyro looks saturated"),
-            "{e}"
-        );
+        let rec = r.expect("a saturated gyro is not an error");
+        let [x, y, z] = saturated_samples(&rec);
+        assert!(x.is_empty() && y.is_empty());
+        let flagged: Vec<usize> = (0..z.len()).filter(|&k| z[k]).collect();
+        // Line L holds sample L - 2.
+        assert_eq!(flagged, [29, 30, 31, 32, 33, 34, 38, 43]);
         // The same extreme value reached only briefly is motion, not clipping.
         let mut text = csv_text(60);
         for line in 31..=34 {
@@ -714,7 +750,7 @@ mod tests {
             );
         }
         let (_d, r) = load(&text);
-        assert!(r.is_ok());
+        assert!(saturated_samples(&r.unwrap()).iter().all(Vec::is_empty));
     }
 
     #[test]
@@ -724,7 +760,7 @@ mod tests {
             s += &format!("{},0.01,0,0,0,0,-9.8,20,0,43\n", i as f64 * 0.01);
         }
         let (_d, r) = load(&s);
-        assert!(r.is_ok());
+        assert!(saturated_samples(&r.unwrap()).iter().all(Vec::is_empty));
     }
 
     fn rec_with_mag(m: [f64; 3]) -> Recording {

@@ -67,6 +67,7 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         bounds,
         max_iterations,
         noise,
+        max_gap,
     } = opts;
     let per_class = |p: &PerClass| {
         let classes: serde_json::Map<String, serde_json::Value> = p
@@ -106,5 +107,6 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         "bounds": bounds,
         "max_iterations": max_iterations,
         "noise": noise,
+        "max_gap_s": max_gap,
     })
 }
