@@ -119,15 +119,7 @@ fn prediction_errors(
     flawed: &sim::FlawedJump,
     settings: &Settings,
 ) -> Vec<f64> {
-    let setup = estimate::prepare(
-        &SkiEuler,
-        &recording_of(flawed),
-        &Phases::from_simulated(jump),
-        &HillGeometry::from(&jump.config.hill),
-        &estimate::simulated_constants(jump),
-        settings,
-    )
-    .expect("prepare");
+    let setup = setup_of(jump, flawed, settings);
     let rate = jump.config.rate;
     setup
         .bridged
@@ -212,9 +204,9 @@ fn gaps_are_bridged_with_an_honest_growing_sigma() {
     growth.sort_by(f64::total_cmp);
     println!(
         "gaps: 20 jumps, {gaps} gaps of 0.05-0.5 s and 1 % single samples lost: worst |z| {:.2}, \
-         worst attitude error {:.2} achievable σ ({:.2} of the σ it reports); σ in the middle of a gap / without \
-         it: median {:.2}, largest {:.2}; integrated input error / its σ over {} bridged runs: \
-         mean square {ms:.2}",
+         worst attitude error {:.2} achievable σ ({:.2} of the σ it reports); σ in the middle \
+         of a gap / without it: median {:.2}, largest {:.2}; integrated input error / its σ \
+         over {} bridged runs: mean square {ms:.2}",
         worst[0],
         worst[1],
         worst[2],

@@ -20,26 +20,25 @@
 //! flanks (each [`FLANK`] or `T/2` long), held at least at the clipped reading: a line would
 //! cut off the peak, which lies beyond the sensor's range by construction.
 //!
-//! The smoother's noise model, white input noise held over each interval, does not describe an input that is unknown over `T`: the error of the prediction
-//! is correlated across the run and its integral, the attitude error it causes, grows like
-//! `T^{3/2}` or faster. It is modelled as the rate's deviation from the prediction being a
-//! Brownian bridge (a random walk of intensity `q` pinned at both ends, the angular
-//! acceleration as white noise): the variance of its integral from `t_a` to `t_a + τ` is
-//! `V(τ) = q (τ³/3 − τ⁴/(4T))`, `V(T) = q T³/12`. The intensity at the run's own time scale
-//! comes from the recording itself: every window of the same number of intervals of known
-//! samples within [`NEIGHBOURHOOD`] of the run is predicted from its ends as the run is, and
-//! the mean square `D` of the integrated prediction error (the measured noise at the window's
-//! ends included, as at the run's) sets `V(T) = D`. The interval `k → k+1` of the run then gets
-//! the extra input variance `(V(τ_{k+1}) − V(τ_k)) / h_k²`, since the smoother maps an input
-//! noise `w` held over `h_k` to an angle increment of about `h_k w`
+//! The smoother's noise model, white input noise held over each interval, does not describe an
+//! input that is unknown over `T`: the error of the prediction is correlated across the run and its
+//! integral, the attitude error it causes, grows like `T^{3/2}` or faster. It is modelled as the
+//! rate's deviation from the prediction being a Brownian bridge (a random walk of intensity `q`
+//! pinned at both ends, the angular acceleration as white noise): the variance of its integral from
+//! `t_a` to `t_a + τ` is `V(τ) = q (τ³/3 − τ⁴/(4T))`, `V(T) = q T³/12`. The intensity at the run's
+//! own time scale comes from the recording itself: every window of the same number of intervals of
+//! known samples within [`NEIGHBOURHOOD`] of the run is predicted from its ends as the run is, and
+//! the mean square `D` of the integrated prediction error (the measured noise at the window's ends
+//! included, as at the run's) sets `V(T) = D`. The interval `k → k+1` of the run then gets the
+//! extra input variance `(V(τ_{k+1}) − V(τ_k)) / h_k²`, since the smoother maps an input noise `w`
+//! held over `h_k` to an angle increment of about `h_k w`
 //! ([`crate::smoother::Noise::input_extra_var`]). So the attitude σ grows through the run to the
-//! whole `D` after it, which is what the gap costs where nothing measures the attitude again
-//! (the heading in flight). Where later measurements pin the attitude, the σ inside the run
-//! is conservative: independent increments with this `V` have a larger variance between two
-//! pinned ends than the correlated bridge (up to ~1.9× in σ at the run's middle). A clipped
-//! peak's predicted excess beyond the clipped readings, `E = ∫ (p − clip) dt`, is an
-//! extrapolation beyond what the sensor saw and as uncertain as its size: `E²` is added to
-//! `D`.
+//! whole `D` after it, which is what the gap costs where nothing measures the attitude again (the
+//! heading in flight). Where later measurements pin the attitude, the σ inside the run is
+//! conservative: independent increments with this `V` have a larger variance between two pinned
+//! ends than the correlated bridge (up to ~1.9× in σ at the run's middle). A clipped peak's
+//! predicted excess beyond the clipped readings, `E = ∫ (p − clip) dt`, is an extrapolation beyond
+//! what the sensor saw and as uncertain as its size: `E²` is added to `D`.
 
 use telemark_models::Model;
 
@@ -145,7 +144,9 @@ pub(super) fn bridge<M: Model + ?Sized>(
     max_gap: f64,
 ) -> Result<Bridged, EstimateError> {
     let time = &recording.time;
-    if let Some(k) = (1..time.len()).find(|&k| !(time[k] > time[k - 1])) {
+    if let Some(k) = (1..time.len())
+        .find(|&k| time[k].partial_cmp(&time[k - 1]) != Some(std::cmp::Ordering::Greater))
+    {
         return Err(EstimateError::Invalid {
             what: "recording",
             why: format!("time not strictly increasing at sample {k}"),
@@ -231,7 +232,7 @@ pub(super) fn bridge<M: Model + ?Sized>(
         runs.extend(input_runs);
         out = out.with_channel(&channel.name, values);
     }
-    runs.sort_by(|a, b| (a.from, a.input).cmp(&(b.from, b.input)));
+    runs.sort_by_key(|r| (r.from, r.input));
     Ok(Bridged {
         recording: out,
         recorded: source.iter().map(Option::is_some).collect(),

@@ -292,7 +292,7 @@ pub(super) fn dead_reckoned_guess<M: Model + ?Sized>(
     for a in 0..3 {
         let [shh, sh, s1] = normal[a];
         let det = shh * s1 - sh * sh;
-        if !(det > 1e-12 * shh * s1) {
+        if det.is_nan() || det <= 1e-12 * shh * s1 {
             return Err(format!(
                 "axis {a}: its calibrated value did not vary enough to tell bias from scale"
             ));

@@ -467,3 +467,64 @@ fn sim_speed_and_accelerometer_are_plausible() {
         .fold(0.0, f64::max);
     assert!(impact > 2.0 * GRAVITY, "{impact}");
 }
+
+#[test]
+fn no_flaws_keep_the_recording_and_flaws_do_what_they_say() {
+    let jump = simulate(&JumpConfig::paper_like(Side::Right, 3)).unwrap();
+    let same = with_flaws(&jump, &Flaws::default());
+    assert_eq!(same.recording, jump);
+    assert_eq!(same.kept, (0..jump.time.len()).collect::<Vec<_>>());
+    assert!(same.disturbance.iter().flatten().all(|&d| d == 0.0));
+
+    let (from, to) = jump.stop_turn;
+    let anomaly = Anomaly {
+        start: 5.0,
+        duration: 2.0,
+        field: [10.0, -20.0, 5.0],
+    };
+    let flaws = Flaws {
+        gaps: vec![(10.0, 10.3)],
+        drop_probability: 0.01,
+        clip: Some(Clip {
+            limit: 0.5,
+            from,
+            to,
+        }),
+        anomalies: vec![anomaly],
+        seed: 9,
+    };
+    let f = with_flaws(&jump, &flaws);
+    let n = jump.time.len();
+    let lost: Vec<usize> = (0..n).filter(|k| !f.kept.contains(k)).collect();
+    let in_gap = lost
+        .iter()
+        .filter(|&&k| (10.0..10.3).contains(&jump.time[k]))
+        .count();
+    assert_eq!(in_gap, 30, "every sample of the gap");
+    let dropped = (lost.len() - in_gap) as f64 / n as f64;
+    assert!((0.007..0.013).contains(&dropped), "{dropped}");
+    assert!(f.kept[0] == 0 && *f.kept.last().unwrap() == n - 1);
+    let s = Vector3::from(jump.errors.mag_scale).add_scalar(1.0);
+    for (i, &k) in f.kept.iter().enumerate() {
+        let t = jump.time[k];
+        for a in 0..3 {
+            let (raw, got) = (jump.gyro[k][a], f.recording.gyro[i][a]);
+            let clips = t >= from && t < to && raw.abs() >= 0.5;
+            assert_eq!(f.clipped[i][a], clips);
+            assert_eq!(got, if clips { 0.5f64.copysign(raw) } else { raw });
+        }
+        let [r, p, y] = jump.attitude[k];
+        let d =
+            s.component_mul(&(m_bi(r, p, y) * Vector3::from(anomaly.field))) * anomaly.envelope(t);
+        for a in 0..3 {
+            assert!((f.recording.mag[i][a] - jump.mag[k][a] - d[a]).abs() < 1e-12);
+        }
+    }
+    assert!(f.clipped.iter().flatten().any(|&c| c));
+    // Full inside, nothing outside, smooth rises of 15 % of the duration.
+    assert_eq!(anomaly.envelope(6.0), 1.0);
+    assert_eq!(anomaly.envelope(4.99), 0.0);
+    assert_eq!(anomaly.envelope(7.01), 0.0);
+    assert!((anomaly.envelope(5.15) - 0.5).abs() < 1e-12);
+    assert!(anomaly.envelope(5.01) < 0.01);
+}

@@ -3,7 +3,9 @@
 
 #![allow(dead_code, reason = "each test file uses its own part")]
 
-use telemark_estimator::estimate::{self, HillGeometry, MlEstimate, Phases, Recording, Settings};
+use telemark_estimator::estimate::{
+    self, HillGeometry, MlEstimate, Phases, Recording, Settings, Setup,
+};
 use telemark_estimator::sim::{FlawedJump, JumpConfig, SimulatedJump};
 use telemark_models::SkiEuler;
 
@@ -16,23 +18,27 @@ pub fn recording_of(flawed: &FlawedJump) -> Recording {
     Recording::from_flawed(flawed)
 }
 
+/// The estimation of a flawed recording of `jump` with the true phases, prepared.
+pub fn setup_of(jump: &SimulatedJump, flawed: &FlawedJump, settings: &Settings) -> Setup {
+    estimate::prepare(
+        &SkiEuler,
+        &recording_of(flawed),
+        &Phases::from_simulated(jump),
+        &HillGeometry::from(&jump.config.hill),
+        &estimate::simulated_constants(jump),
+        settings,
+    )
+    .expect("prepare")
+}
+
 /// Estimates a flawed recording of `jump` with the true phases.
 pub fn estimate_flawed(
     jump: &SimulatedJump,
     flawed: &FlawedJump,
     settings: &Settings,
 ) -> MlEstimate {
-    let config = &jump.config;
-    let hill = HillGeometry::from(&config.hill);
-    estimate::estimate(
-        &SkiEuler,
-        &recording_of(flawed),
-        &Phases::from_simulated(jump),
-        &hill,
-        &estimate::simulated_constants(jump),
-        settings,
-    )
-    .expect("the estimate runs")
+    estimate::run(&SkiEuler, &setup_of(jump, flawed, settings), settings)
+        .expect("the estimate runs")
 }
 
 /// The simulated jump's sample at each sample of the estimate (bridged samples included),
@@ -111,15 +117,7 @@ pub fn achievable_at_truth(
     settings: &Settings,
 ) -> Vec<f64> {
     use telemark_estimator::estimate::NoiseTarget;
-    let setup = estimate::prepare(
-        &SkiEuler,
-        &recording_of(flawed),
-        &Phases::from_simulated(jump),
-        &HillGeometry::from(&jump.config.hill),
-        &estimate::simulated_constants(jump),
-        settings,
-    )
-    .expect("prepare");
+    let setup = setup_of(jump, flawed, settings);
     let mut theta = jump.attitude[0].to_vec();
     theta.extend(true_parameters(jump));
     let noise = &jump.config.noise;
