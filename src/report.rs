@@ -2,11 +2,12 @@
 //!
 //! The panels follow the paper's Figure 2 — (a) the Euler angles with their ±1σ band, the
 //! pseudo attitude measurements, the phase boundaries and the static windows; (b) estimated vs
-//! measured magnetometer; (c) the gyroscope corrected by the estimated bias; (d) the standard
-//! deviation of the parameters, relative for the sensor parameters as in the paper but in
-//! degrees for the initial attitude (its roll and yaw are near 0, so σ/|θ̂| would be huge for any
-//! σ) — and, when the truth is known (simulated data), its Figure 1: (e) estimated vs true
-//! angles and (f) the error with the ±1σ band.
+//! measured magnetometer, the readings left out as a magnetic disturbance shaded; (c) the
+//! gyroscope corrected by the estimated bias; (d) the standard deviation of the parameters,
+//! relative for the sensor parameters as in the paper but in degrees for the initial attitude
+//! (its roll and yaw are near 0, so σ/|θ̂| would be huge for any σ) — and, when the truth is
+//! known (simulated data), its Figure 1: (e) estimated vs true angles and (f) the error with
+//! the ±1σ band.
 //!
 //! Long recordings are reduced per pixel column before drawing (the first, lowest, highest
 //! and last sample of every column), so the figure looks the same as drawing every sample but
@@ -28,6 +29,8 @@ use plotters::style::full_palette::{
 };
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+mod disturbances;
+
 /// Everything the report shows. All per-sample slices have one entry per element of `time`.
 pub struct ReportData<'a> {
     /// Shown on top of the figure (e.g. the recording id).
@@ -44,6 +47,9 @@ pub struct ReportData<'a> {
     pub phase_marks: &'a [(&'a str, f64)],
     /// Static windows `[t0, t1]`, s.
     pub static_windows: &'a [[f64; 2]],
+    /// Stretches `[t0, t1]`, s, whose magnetometer readings the estimate left out as a local
+    /// disturbance; shaded in panel (b).
+    pub magnetic_disturbances: &'a [[f64; 2]],
     /// Measured magnetometer, µT.
     pub mag_measured: &'a [[f64; 3]],
     /// Magnetometer predicted by the estimate, µT.
@@ -200,20 +206,26 @@ type DrawResult = std::result::Result<(), DrawingAreaErrorKind<io::Error>>;
 struct TimeContext {
     x: Range<f64>,
     windows: Vec<(f64, f64)>,
+    disturbed: Vec<(f64, f64)>,
     marks: Vec<(String, f64)>,
+}
+
+/// The spans that can be drawn, clipped to `x`.
+fn spans_within(spans: &[[f64; 2]], x: &Range<f64>) -> Vec<(f64, f64)> {
+    spans
+        .iter()
+        .filter(|w| w[0].is_finite() && w[1].is_finite() && w[1] > w[0])
+        .map(|w| (w[0].max(x.start), w[1].min(x.end)))
+        .filter(|(a, b)| b > a)
+        .collect()
 }
 
 impl TimeContext {
     fn new(data: &ReportData) -> Self {
         let (lo, hi) = finite_min_max(data.time.iter().copied()).unwrap_or((0.0, 1.0));
         let x = if hi > lo { lo..hi } else { lo - 0.5..hi + 0.5 };
-        let windows = data
-            .static_windows
-            .iter()
-            .filter(|w| w[0].is_finite() && w[1].is_finite() && w[1] > w[0])
-            .map(|w| (w[0].max(x.start), w[1].min(x.end)))
-            .filter(|(a, b)| b > a)
-            .collect();
+        let windows = spans_within(data.static_windows, &x);
+        let disturbed = spans_within(data.magnetic_disturbances, &x);
         let mut marks: Vec<(String, f64)> = data
             .phase_marks
             .iter()
@@ -221,7 +233,12 @@ impl TimeContext {
             .map(|(name, t)| (name.to_string(), *t))
             .collect();
         marks.sort_by(|a, b| a.1.total_cmp(&b.1));
-        TimeContext { x, windows, marks }
+        TimeContext {
+            x,
+            windows,
+            disturbed,
+            marks,
+        }
     }
 }
 
@@ -300,6 +317,7 @@ fn draw(root: &Area, data: &ReportData, layout: &Layout) -> DrawResult {
         &ctx,
         data.time,
         &mag,
+        &ctx.disturbed,
     )?;
 
     // (c) corrected gyroscope, °/s.
@@ -317,6 +335,7 @@ fn draw(root: &Area, data: &ReportData, layout: &Layout) -> DrawResult {
         &ctx,
         data.time,
         &gyro,
+        &[],
     )?;
 
     // (d) σ: the initial attitude in degrees, the sensor parameters relative.
@@ -429,7 +448,8 @@ struct Series<'a> {
     label: String,
 }
 
-/// A captioned time chart of several lines over the shared context, with its legend.
+/// A captioned time chart of several lines over the shared context and the `disturbed`
+/// spans, with its legend.
 fn series_panel(
     area: &Area,
     caption: &str,
@@ -437,6 +457,7 @@ fn series_panel(
     ctx: &TimeContext,
     time: &[f64],
     series: &[Series],
+    disturbed: &[(f64, f64)],
 ) -> DrawResult {
     let y = y_range(
         series
@@ -447,6 +468,7 @@ fn series_panel(
     let mut chart = time_chart(area, Some(caption), ctx, y, y_desc, true)?;
     let mut lg = Legend::new();
     draw_context(&mut chart, ctx, &mut lg)?;
+    disturbances::draw(&mut chart, disturbed, &mut lg)?;
     for s in series {
         draw_line(
             &mut chart, time, &*s.value, s.style, &s.label, None, &mut lg,
@@ -635,7 +657,8 @@ fn draw_legend(area: &Area, plot: (Range<i32>, Range<i32>), entries: &Legend) ->
         return Ok(());
     }
     // The data first, then the context (static windows, phase boundaries).
-    let context = |l: &str| l == LEGEND_STATIC || l == LEGEND_PHASE;
+    let context =
+        |l: &str| l == LEGEND_STATIC || l == LEGEND_PHASE || l == disturbances::LEGEND_DISTURBED;
     let entries: Vec<&(String, Symbol)> = entries
         .iter()
         .filter(|e| !context(&e.0))
@@ -1103,8 +1126,8 @@ mod tests {
 
     /// Owned synthetic inputs from closed-form signals: a 10 s-scale "jump" with an in-run
     /// pseudo measurement window, two static windows and four phase marks.
-    struct Synthetic {
-        time: Vec<f64>,
+    pub(super) struct Synthetic {
+        pub(super) time: Vec<f64>,
         attitude: Vec<[f64; 3]>,
         std: Vec<[f64; 3]>,
         pseudo: Vec<[f64; 3]>,
@@ -1125,7 +1148,7 @@ mod tests {
     }
 
     impl Synthetic {
-        fn new(n: usize) -> Self {
+        pub(super) fn new(n: usize) -> Self {
             let dt = 0.01;
             let total = n as f64 * dt;
             let time: Vec<f64> = (0..n).map(|i| i as f64 * dt).collect();
@@ -1219,7 +1242,7 @@ mod tests {
             }
         }
 
-        fn data(&self, truth: bool) -> ReportData<'_> {
+        pub(super) fn data(&self, truth: bool) -> ReportData<'_> {
             ReportData {
                 title: "camp-1 / a1-j2-left".into(),
                 time: &self.time,
@@ -1228,6 +1251,7 @@ mod tests {
                 pseudo_deg: &self.pseudo,
                 phase_marks: &self.marks,
                 static_windows: &self.windows,
+                magnetic_disturbances: &[],
                 mag_measured: &self.mag_measured,
                 mag_estimated: &self.mag_estimated,
                 gyro_corrected: &self.gyro,
@@ -1330,7 +1354,7 @@ mod tests {
     }
 
     /// Whether the SVG has a text element reading exactly `text`.
-    fn has_text(svg: &str, text: &str) -> bool {
+    pub(super) fn has_text(svg: &str, text: &str) -> bool {
         svg.contains(&format!(">\n{text}\n</text>"))
     }
 
@@ -1526,6 +1550,7 @@ mod tests {
             pseudo_deg: &nan,
             phase_marks: &marks,
             static_windows: &[[5.0, 4.0]],
+            magnetic_disturbances: &[[2.0, 1.0]],
             mag_measured: &one,
             mag_estimated: &one,
             gyro_corrected: &zero,
@@ -1542,6 +1567,10 @@ mod tests {
             "a mark outside the recording was drawn"
         );
         assert!(!has_text(&svg, LEGEND_STATIC), "an empty window was drawn");
+        assert!(
+            !has_text(&svg, disturbances::LEGEND_DISTURBED),
+            "an empty disturbance was drawn"
+        );
         assert!(!svg.contains("NaN") && !svg.contains("inf"));
     }
 

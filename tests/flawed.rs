@@ -141,6 +141,9 @@ fn gaps_saturation_and_a_disturbance_are_bridged_reported_and_left_out() {
     assert_eq!(d.len(), 1, "{d:?}");
     assert!(d[0].from_s >= 14.0 && d[0].to_s < 15.0, "{d:?}");
     assert!(d[0].samples > 80, "{d:?}");
+    // The report shades the disturbance in the magnetometer panel.
+    let svg = std::fs::read_to_string(out.join("report.svg")).unwrap();
+    assert!(svg.contains(">\ndisturbed, left out\n</text>"));
     assert_eq!(params.starts.len(), 1);
     assert!(params.converged && params.starts[0].kept);
 }

@@ -949,6 +949,20 @@ mod report_inputs {
         } else {
             None
         };
+        // Each flagged stretch covers its readings' sampling intervals, so that a single
+        // flagged sample is still visible.
+        let half_step = |a: usize, b: usize| 0.5 * (r.time[b] - r.time[a]);
+        let last = r.time.len() - 1;
+        let disturbed: Vec<[f64; 2]> = r
+            .disturbances
+            .iter()
+            .map(|d| {
+                [
+                    d.start - half_step(d.first.saturating_sub(1), d.first),
+                    d.end + half_step(d.last, (d.last + 1).min(last)),
+                ]
+            })
+            .collect();
         let data = crate::report::ReportData {
             title: i.title.clone(),
             time: &time,
@@ -957,6 +971,7 @@ mod report_inputs {
             pseudo_deg: &pseudo_deg,
             phase_marks: &phase_marks,
             static_windows: &ph.static_windows,
+            magnetic_disturbances: &disturbed,
             mag_measured: &i.recording.mag,
             mag_estimated: &mag_estimated,
             gyro_corrected: &gyro_corrected,
