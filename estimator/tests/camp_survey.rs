@@ -249,7 +249,7 @@ fn a_start_that_does_not_explain_the_data_is_followed_by_another() {
 }
 
 #[test]
-#[ignore = "2 000 full estimates, about 15 minutes on 2 cores"]
+#[ignore = "2 000 full estimates, about 21 minutes of CPU"]
 fn two_thousand_recordings_of_ten_camps() {
     let outcomes = survey(1..=10, 10, 10);
     let (beyond_z, beyond_ratio, flagged) = summarise(&outcomes);
