@@ -42,12 +42,16 @@
 //! differences re-running the smoother with perturbed θ, behind one internal interface
 //! (`sensitivity::Engine`) that hands them to the costs sample by sample.
 
+pub mod bridge;
 mod calibration;
 mod consistency;
+mod fit;
 mod initial_states;
 mod measure;
 mod noise;
 mod objective;
+mod restart;
+pub mod robust;
 mod sensitivity;
 #[cfg(test)]
 mod tests;
@@ -61,7 +65,11 @@ use crate::phases::PhaseTimes;
 use crate::sim::SimulatedJump;
 use crate::smoother::{Measurements, SmootherError};
 
-pub use consistency::{BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile};
+pub use bridge::{BridgedRun, Prediction, UnknownKind};
+pub use consistency::{
+    BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile, chi2_survival,
+    chi2_upper_quantile,
+};
 pub use measure::{build_measurements, prepare};
 pub(crate) use noise::white_noise_std;
 pub use noise::{
@@ -69,6 +77,7 @@ pub use noise::{
     NoiseTarget, PerClass, classify,
 };
 pub(crate) use objective::MlObjective;
+pub use robust::Disturbance;
 
 /// The cost of a prepared [`Setup`] in one [`CostMode`], with its gradient and information from
 /// one [`Sensitivities`] scheme: exactly what [`run`]'s optimiser evaluates, for benchmarks,
@@ -221,6 +230,10 @@ pub struct Channel {
     pub name: String,
     /// One value per sample; `NaN` marks a missing measurement (inputs must be complete).
     pub values: Vec<f64>,
+    /// Per sample, whether the reading is saturated (clipped at the sensor's range), for an
+    /// input: its value is then unknown beyond the clipped reading (see [`bridge`]). Empty:
+    /// none.
+    pub saturated: Vec<bool>,
 }
 
 /// A recording: sample times and named channels (inputs and measured outputs).
@@ -245,7 +258,17 @@ impl Recording {
         self.channels.push(Channel {
             name: name.to_owned(),
             values,
+            saturated: Vec::new(),
         });
+        self
+    }
+
+    /// Marks the saturated samples of a channel (one flag per sample); no-op for a channel the
+    /// recording does not have.
+    pub fn with_saturated(mut self, name: &str, saturated: Vec<bool>) -> Self {
+        if let Some(c) = self.channels.iter_mut().find(|c| c.name == name) {
+            c.saturated = saturated;
+        }
         self
     }
 
@@ -279,6 +302,21 @@ impl Recording {
                     &format!("{sensor}_{axis}"),
                     series.iter().map(|v| v[i]).collect(),
                 );
+            }
+        }
+        r
+    }
+}
+
+impl Recording {
+    /// A flawed simulated recording ([`crate::sim::with_flaws`]) as [`Recording::from_simulated`]
+    /// gives its kept samples, the clipped gyro readings marked saturated.
+    pub fn from_flawed(flawed: &crate::sim::FlawedJump) -> Self {
+        let mut r = Self::from_simulated(&flawed.recording);
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            let saturated: Vec<bool> = flawed.clipped.iter().map(|c| c[i]).collect();
+            if saturated.contains(&true) {
+                r = r.with_saturated(&format!("gyro_{axis}"), saturated);
             }
         }
         r
@@ -363,7 +401,14 @@ pub struct Settings {
     /// iterations and a relative cost tolerance of 1e-9.
     pub lm: lm::Settings,
     pub cramer_rao: CramerRaoSettings,
+    /// The longest gap that is bridged, s of missing time (see [`bridge`]). Default
+    /// [`DEFAULT_MAX_GAP`].
+    pub max_gap: f64,
 }
+
+/// The default of [`Settings::max_gap`], s: the longest gaps of the tests of issue 15, in which
+/// the bridged σ was measured honest (README, "Real recordings").
+pub const DEFAULT_MAX_GAP: f64 = 0.5;
 
 impl Default for Settings {
     fn default() -> Self {
@@ -379,6 +424,7 @@ impl Default for Settings {
                 ..lm::Settings::default()
             },
             cramer_rao: CramerRaoSettings::default(),
+            max_gap: DEFAULT_MAX_GAP,
         }
     }
 }
@@ -400,6 +446,26 @@ pub enum EstimateError {
     UnknownName { what: &'static str, name: String },
     #[error("invalid {what}: {why}")]
     Invalid { what: &'static str, why: String },
+    #[error(
+        "the samples from {from:.3} s to {to:.3} s are {missing:.2} s apart beyond the sampling \
+         step, more than the {max:.2} s a gap may last to be bridged"
+    )]
+    Gap {
+        from: f64,
+        to: f64,
+        /// Time without samples, s.
+        missing: f64,
+        max: f64,
+    },
+    #[error(
+        "{unknown} of the {samples} samples of input `{input}` are unknown (lost or saturated): \
+         more than a tenth, too little of the motion is measured for an estimate"
+    )]
+    TooManyUnknown {
+        input: String,
+        unknown: usize,
+        samples: usize,
+    },
     #[error("smoother failed at the initial guess: {0}")]
     Smoother(#[from] SmootherError),
     #[error("optimisation could not start: {0}")]
@@ -424,6 +490,10 @@ pub struct Setup {
     pub noise: NoiseLayout,
     /// Number of states (θ starts with them).
     pub nx: usize,
+    /// Per sample of `time`, whether it was recorded (`false`: inserted to bridge a gap).
+    pub recorded: Vec<bool>,
+    /// The runs of unknown inputs, bridged (see [`bridge`]).
+    pub bridged: Vec<BridgedRun>,
     pub warnings: Vec<String>,
 }
 
@@ -485,7 +555,29 @@ pub struct MlEstimate {
     pub ny: usize,
     /// The noise classes and parameters the estimate was made with.
     pub noise_layout: NoiseLayout,
+    /// Per sample of `time`, whether it was recorded (`false`: inserted to bridge a gap).
+    pub recorded: Vec<bool>,
+    /// The runs of unknown inputs, bridged (see [`bridge`]).
+    pub bridged: Vec<BridgedRun>,
+    /// The stretches whose sensor readings were excluded as disturbances (see [`robust`]), for
+    /// the outputs to list and show.
+    pub disturbances: Vec<Disturbance>,
+    /// The starts that were fitted, in order (one unless the first did not explain the data).
+    pub starts: Vec<Start>,
     pub warnings: Vec<String>,
+}
+
+/// One start of the estimation and where its fit ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// Where it started from, in words (`the initial guess`, …).
+    pub label: String,
+    pub cost: f64,
+    pub iterations: usize,
+    /// Why its fit does not explain the data, if it does not.
+    pub unexplained: Option<String>,
+    /// Its fit is the estimate.
+    pub kept: bool,
 }
 
 /// An estimated noise σ, from its `η = ln σ` in θ.
@@ -555,17 +647,20 @@ impl MlEstimate {
 /// the truth gives tens to hundreds; 4 means residuals twice their predicted σ on average.
 pub const MAX_INNOVATION_CONSISTENCY: f64 = 4.0;
 
-/// Above this ratio of an estimated measurement noise σ to the white noise of the same channel
-/// (its initial guess, from second differences) the residuals are not white noise but a misfit:
-/// with the noise estimated, a local minimum or an unmodelled disturbance shows as an inflated
-/// measurement noise rather than as large normalised innovations (1.0 ± 0.05 at a good fit on
-/// simulated jumps, 5-40 at a local minimum).
+/// Above this ratio of an estimated noise σ to the white noise of the same channel (its
+/// initial guess, from the readings' own sample-to-sample spread) the residuals are not white
+/// noise but a misfit: with the noise estimated, a local minimum or an unmodelled disturbance
+/// shows as an inflated noise rather than as large normalised innovations — of the
+/// magnetometer (1.0 ± 0.05 at a good fit on simulated jumps, 5-40 at a local minimum), or of
+/// the gyro, whose process noise lets the attitude follow a disturbance (11× under a 33 µT
+/// anomaly that was not excluded, at most 1.2× on clean simulated jumps).
 pub const MAX_NOISE_INFLATION: f64 = 3.0;
 
 /// Whether a fit explains the data (`None`) or why not: with fixed noise the mean normalised
 /// innovation squared is at most [`MAX_INNOVATION_CONSISTENCY`]; with estimated noise every
-/// measured output's σ is at most [`MAX_NOISE_INFLATION`] times its white noise (a disturbed
-/// output's at rest: in motion its σ is the model's error, not the sensor's noise).
+/// sensor's σ (gyro per class, magnetometer per axis) is at most [`MAX_NOISE_INFLATION`] times
+/// its white noise (a disturbed output's at rest only: in motion its σ is the model's error,
+/// not the sensor's noise).
 pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency) -> Option<String> {
     let overall = consistency.overall();
     if overall > MAX_INNOVATION_CONSISTENCY {
@@ -578,10 +673,10 @@ pub fn explained(theta: &[f64], layout: &NoiseLayout, consistency: &Consistency)
         .iter()
         .enumerate()
         .filter(|(_, p)| match &p.target {
-            NoiseTarget::Output { .. } => true,
             // A disturbed output's model holds exactly at rest only.
             NoiseTarget::OutputInClasses { classes, .. } => classes == &[NoiseClass::Still],
-            _ => false,
+            NoiseTarget::Pseudo { .. } => false,
+            _ => true,
         })
         .map(|(a, p)| (p, theta[layout.first + a].exp() / p.guess))
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
@@ -598,247 +693,86 @@ impl Setup {
     /// The same estimation with every noise σ fixed at its initial guess: θ without the noise
     /// parameters.
     pub fn with_noise_fixed(&self) -> Setup {
+        self.with_noise_fixed_at(&self.theta0)
+    }
+
+    /// The same estimation with every noise σ fixed at its value in `theta`, which also gives
+    /// the initial guess of the other parameters: θ without the noise parameters.
+    pub fn with_noise_fixed_at(&self, theta: &[f64]) -> Setup {
         let keep = self.noise.first;
         let mut fixed = self.clone();
         fixed.names.truncate(keep);
         fixed.units.truncate(keep);
-        fixed.theta0.truncate(keep);
+        fixed.theta0 = theta[..keep].to_vec();
         fixed.bounds.lower.truncate(keep);
         fixed.bounds.upper.truncate(keep);
-        fixed.noise.base = self.noise.noise_at(&self.theta0);
+        fixed.noise.base = self.noise.noise_at(theta);
         fixed.noise.freeze();
         fixed
     }
-}
 
-/// With noise parameters the optimiser also stops when the decrease is statistically nothing
-/// (see [`lm::Settings::decrease_tolerance`]): near the optimum a variance converges linearly
-/// under Gauss-Newton, so the relative tolerance alone spends iterations on decreases of 1e-5.
-const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
-
-/// Minimises the cost of `setup` from `theta0`.
-fn minimize<'a, M: Model + ?Sized>(
-    model: &'a M,
-    setup: &'a Setup,
-    theta0: &[f64],
-    settings: &Settings,
-) -> Result<(lm::Fit, MlObjective<'a, M>), EstimateError> {
-    let mut obj = MlObjective::new(model, setup, settings.mode, settings.sensitivities);
-    match lm::minimize(&mut obj, theta0, &setup.bounds, &settings.lm) {
-        Ok(fit) => Ok((fit, obj)),
-        Err(lm::LmError::NonFiniteStart) => {
-            // Report the smoother's own error if it is the cause.
-            obj.check_at(theta0)?;
-            Err(EstimateError::Optimiser(
-                "cost or derivatives at the initial guess are non-finite".into(),
-            ))
+    /// The same estimation without the readings of `outputs` (a bit set) on the samples
+    /// `excluded` flags.
+    pub fn without_readings(&self, excluded: &[bool], outputs: u64) -> Setup {
+        let mut s = self.clone();
+        for k in (0..excluded.len()).filter(|&k| excluded[k]) {
+            for i in (0..s.measurements.ny()).filter(|i| outputs >> i & 1 == 1) {
+                s.measurements.unset(k, i);
+            }
         }
-        Err(e) => Err(EstimateError::Optimiser(e.to_string())),
+        s
     }
 }
 
 /// Runs the maximum-likelihood estimation of a prepared [`Setup`].
 ///
-/// With noise parameters, the fit has two stages: first the other parameters with the noise
-/// at its initial guess (the sensors' white noise), then all of them from there. Far from the
-/// optimum the likelihood would otherwise explain the misfit by noise: one step inflates it by
-/// up to 100×, and a variance coming down from above moves by at most ½ in `ln σ` per
-/// Gauss-Newton step, which cost 10-20 iterations on jumps that take 5 with the noise fixed.
+/// Each start is fitted in two stages ([`fit::two_stage`]: the noise fixed at its guess first),
+/// and the readings of magnetic disturbances are excluded by iterated gating
+/// ([`robust`]). A fit that does not explain the data ([`explained`]) is most often a local
+/// minimum from a poor magnetometer guess, so further starts are tried ([`restart`]) until one
+/// explains it; the kept fit is the one that explains the data, or if none does the one with
+/// the lowest cost on the readings all of them kept, reported as not converged. The warnings
+/// say what was tried.
 pub fn run<M: Model + ?Sized>(
     model: &M,
     setup: &Setup,
     settings: &Settings,
 ) -> Result<MlEstimate, EstimateError> {
-    let mut start = setup.theta0.clone();
-    let mut first_log = Vec::new();
-    let (mut first_iterations, mut first_evaluations) = (0, 0);
-    let mut settings = settings.clone();
-    if !setup.noise.parameters.is_empty() {
-        settings.lm.decrease_tolerance =
-            settings.lm.decrease_tolerance.max(NOISE_DECREASE_TOLERANCE);
-        let fixed = setup.with_noise_fixed();
-        let (fit, mut obj) = minimize(model, &fixed, &fixed.theta0, &settings)?;
-        start[..fit.theta.len()].copy_from_slice(&fit.theta);
-        // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;
-        // the innovations of the first stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
-        for (a, p) in setup.noise.parameters.iter().enumerate() {
-            let (outputs, classes) = match &p.target {
-                NoiseTarget::Pseudo { outputs } => (outputs.clone(), None),
-                NoiseTarget::OutputInClasses { output, classes } => {
-                    (vec![*output], Some(classes.as_slice()))
+    let settings = &fit::fit_settings(setup, settings);
+    let first = fit::robust_fit(
+        model,
+        setup,
+        &setup.theta0,
+        settings,
+        "the initial guess".to_owned(),
+    )?;
+    let mut tried = vec![first];
+    let mut notes = Vec::new();
+    if tried[0].unexplained.is_some() {
+        for (label, start) in restart::starts(model, setup, &mut notes) {
+            match fit::robust_fit(model, setup, &start, settings, label.clone()) {
+                Ok(c) => {
+                    let done = c.unexplained.is_none();
+                    tried.push(c);
+                    if done {
+                        break;
+                    }
                 }
-                _ => continue,
-            };
-            if let Some(var) = obj.measurement_variance_by_moments(&fit.theta, &outputs, classes)? {
-                let i = setup.noise.first + a;
-                let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
-                start[i] = if var > 0.0 {
-                    (0.5 * var.ln()).clamp(lo, hi)
-                } else {
-                    lo
-                };
+                Err(e) => notes.push(format!("the start from {label} failed: {e}")),
             }
         }
-        first_iterations = fit.iterations;
-        first_evaluations = fit.evaluations;
-        first_log = fit.log;
     }
-    // The iteration and evaluation limits hold for both stages together.
-    settings.lm.max_iterations = settings.lm.max_iterations.saturating_sub(first_iterations);
-    settings.lm.max_evaluations = settings
-        .lm
-        .max_evaluations
-        .saturating_sub(first_evaluations);
-    let settings = &settings;
-    let (mut fit, mut obj) = minimize(model, setup, &start, settings)?;
-    fit.iterations += first_iterations;
-    fit.evaluations += first_evaluations;
-    if !first_log.is_empty() {
-        let full = setup.theta0.len();
-        for record in &mut first_log {
-            if !record.step.is_empty() {
-                record.step.resize(full, 0.0);
-            }
-        }
-        first_log.append(&mut fit.log);
-        fit.log = first_log;
+    let kept = restart::choose(model, setup, &tried, settings)?;
+    if tried.len() > 1 {
+        notes.push(restart::note(&tried, kept));
     }
-    let cr = fit.cramer_rao(&setup.bounds, &settings.cramer_rao);
-    let n = fit.theta.len();
-    let at_bound = setup.bounds.at_bound(&fit.theta);
-    let (sigma, relative_sigma, correlated) = match &cr {
-        Ok(c) => {
-            let mut corr = vec![false; n];
-            for p in &c.correlated_pairs {
-                corr[p.i] = true;
-                corr[p.j] = true;
-            }
-            (c.sigma.clone(), c.relative_sigma.clone(), corr)
-        }
-        Err(_) => (vec![None; n], vec![None; n], vec![false; n]),
-    };
-    let cov: Vec<f64> = match &cr {
-        Ok(c) => c
-            .covariance
-            .iter()
-            .map(|v| if v.is_finite() { *v } else { 0.0 })
-            .collect(),
-        Err(_) => vec![0.0; n * n],
-    };
-    let trajectory = obj.trajectory(&fit.theta, &cov)?;
-    let consistency = consistency_at(model, &mut obj, &fit.theta, setup)?;
-    let unexplained = explained(&fit.theta, &setup.noise, &consistency);
-    let mut warnings = setup.warnings.clone();
-    warnings.extend(consistency.warnings());
-    if let Some(why) = &unexplained {
-        warnings.push(format!(
-            "{why}: the estimate has not explained the data, most likely a local minimum from a \
-             poor initial guess, or the recording does not fit the model (magnetic disturbance, \
-             wrong hill or phases); it is not reported as converged"
-        ));
-    }
-    if let Err(e) = &cr {
-        warnings.push(format!("no Cramér-Rao bounds: {e}"));
-    }
-    if !fit.converged {
-        warnings.push(format!("not converged: {}", fit.status));
-    }
-    let relative_sigma = relative_sigma
+    let starts = tried
         .iter()
         .enumerate()
-        .map(|(i, r)| {
-            // A noise parameter's σ_η already is the relative σ of its σ.
-            if setup.noise.range().contains(&i) {
-                sigma[i]
-            } else {
-                *r
-            }
-        })
+        .map(|(i, c)| c.summary(i == kept))
         .collect();
-    Ok(MlEstimate {
-        mode: settings.mode,
-        names: setup.names.clone(),
-        units: setup.units.clone(),
-        theta0: setup.theta0.clone(),
-        bounds: setup.bounds.clone(),
-        sigma,
-        relative_sigma,
-        at_bound,
-        correlated,
-        cramer_rao: cr,
-        converged: fit.converged && unexplained.is_none(),
-        status: fit.status,
-        consistency,
-        unexplained,
-        iterations: fit.iterations,
-        evaluations: fit.evaluations,
-        cost: fit.cost,
-        log: fit.log,
-        theta: fit.theta,
-        time: setup.time.clone(),
-        states: trajectory.states,
-        state_std: trajectory.state_std,
-        achievable_std: trajectory.achievable_std,
-        achievable_cov: trajectory.achievable_cov,
-        outputs: trajectory.outputs,
-        output_std: trajectory.output_std,
-        nx: setup.nx,
-        ny: model.ny(),
-        noise_layout: setup.noise.clone(),
-        warnings,
-    })
-}
-
-/// The consistency check at θ (see [`consistency`]): the measured outputs per noise class, the
-/// pseudo attitude on its own.
-fn consistency_at<M: Model + ?Sized>(
-    model: &M,
-    obj: &mut MlObjective<M>,
-    theta: &[f64],
-    setup: &Setup,
-) -> Result<Consistency, EstimateError> {
-    let pseudo = model
-        .outputs()
-        .iter()
-        .enumerate()
-        .filter(|(_, o)| noise::PSEUDO.contains(&o.name))
-        .fold(0u64, |m, (i, _)| m | 1 << i);
-    let all = if model.ny() >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << model.ny()) - 1
-    };
-    let class_of = &setup.noise.class_of;
-    let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
-    let sensors =
-        obj.normalised_innovations(theta, all & !pseudo, &index, NoiseClass::ALL.len())?;
-    let mut samples = [0usize; NoiseClass::ALL.len()];
-    for (k, c) in class_of.iter().enumerate() {
-        if setup.measurements.mask(k) & !pseudo != 0 {
-            samples[c.index()] += 1;
-        }
-    }
-    let pseudo_samples = (0..class_of.len())
-        .filter(|&k| setup.measurements.mask(k) & pseudo != 0)
-        .count();
-    let zeros = vec![0; class_of.len()];
-    let pseudo_sum = obj.normalised_innovations(theta, pseudo, &zeros, 1)?[0];
-    Ok(Consistency {
-        classes: NoiseClass::ALL
-            .into_iter()
-            .zip(sensors)
-            .filter(|(_, (_, dof))| *dof > 0)
-            .map(|(c, (nis, dof))| ClassConsistency::new(c, samples[c.index()], nis, dof))
-            .collect(),
-        pseudo: (pseudo_sum.1 > 0).then(|| {
-            ClassConsistency::new(
-                NoiseClass::Track,
-                pseudo_samples,
-                pseudo_sum.0,
-                pseudo_sum.1,
-            )
-        }),
-    })
+    let kept = tried.swap_remove(kept);
+    fit::finish(model, setup, kept, starts, notes, settings)
 }
 
 /// What the data of a setup allow at a given θ (typically the truth of a simulation): the

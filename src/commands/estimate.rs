@@ -16,12 +16,12 @@ use telemark_models::Model;
 use crate::formats::field::{Date, reference_field};
 use crate::formats::hill::Hill;
 use crate::formats::output::{
-    AttitudeRow, ClassReport, ConsistencyReport, NOISE_COLUMNS, NoiseValue, PARAMETERS, Parameter,
-    Params, Status, write_attitude, write_params,
+    AttitudeRow, BridgedReport, ClassReport, ConsistencyReport, DisturbanceReport, NOISE_COLUMNS,
+    NoiseValue, PARAMETERS, Parameter, Params, StartReport, Status, write_attitude, write_params,
 };
 use crate::formats::phases::{Phases, parse_phases};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{Recording, Units, check_mag_norm, parse_recording};
+use crate::formats::recording::{Recording, Units, check_mag_norm, parse_recording_with_gaps};
 use crate::formats::shown;
 
 mod sources;
@@ -62,6 +62,8 @@ pub struct EstimateOptions {
     /// Levenberg-Marquardt iteration limit; `None` = the estimator's default (50).
     pub max_iterations: Option<usize>,
     pub noise: NoiseSettings,
+    /// The longest gap bridged, s of missing time (`--max-gap`).
+    pub max_gap: f64,
 }
 
 /// What an estimate wrote, kept in memory for `batch` and `demo`.
@@ -170,7 +172,8 @@ fn wrap_deg(x: f64) -> f64 {
     (x + 180.0).rem_euclid(360.0) - 180.0
 }
 
-/// The recording's channels, named as the model's inputs and outputs (every sample kept).
+/// The recording's channels, named as the model's inputs and outputs (every sample kept), the
+/// saturated gyro readings marked.
 fn channels(rec: &Recording) -> est::Recording {
     super::orientation::channels(rec, false)
 }
@@ -367,7 +370,7 @@ pub fn estimate_recording(
 ) -> Result<Outcome> {
     let model = super::orientation::model_by_name(&opts.model)?;
     let sources = read_sources(recording, phases, opts)?;
-    let rec = parse_recording(recording, &sources.recording, opts.units)?;
+    let rec = parse_recording_with_gaps(recording, &sources.recording, opts.units, opts.max_gap)?;
     let mut jumps = match (phases, &sources.phases) {
         (Some(path), Some(bytes)) => {
             let mut phases = parse_phases(path, bytes)?;
@@ -495,6 +498,7 @@ fn estimate_jump(
             })
             .collect(),
         noise: opts.noise.clone(),
+        max_gap: opts.max_gap,
         ..Settings::default()
     };
     let mut settings = settings;
@@ -547,10 +551,13 @@ fn estimate_jump(
         })
         .collect();
 
-    let n = r.time.len();
-    let mut attitude_deg = Vec::with_capacity(n);
-    let mut attitude_std_deg = Vec::with_capacity(n);
-    for k in 0..n {
+    robustness_reports(model, &r, &mut params);
+
+    // One row per recorded sample: the samples inserted to bridge a gap stay internal.
+    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
+    let mut attitude_deg = Vec::with_capacity(recorded.len());
+    let mut attitude_std_deg = Vec::with_capacity(recorded.len());
+    for &k in &recorded {
         let y = r.output(k);
         attitude_deg.push([
             wrap_deg(y[angles[0]].to_degrees()),
@@ -559,11 +566,12 @@ fn estimate_jump(
         ]);
         attitude_std_deg.push(angles.map(|i| r.output_std[k * r.ny + i].to_degrees()));
     }
-    let rows: Vec<AttitudeRow> = (0..n)
-        .map(|k| AttitudeRow {
-            time_s: r.time[k],
-            angles_deg: attitude_deg[k],
-            std_deg: attitude_std_deg[k],
+    let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
+    let rows: Vec<AttitudeRow> = (0..recorded.len())
+        .map(|j| AttitudeRow {
+            time_s: time[j],
+            angles_deg: attitude_deg[j],
+            std_deg: attitude_std_deg[j],
         })
         .collect();
 
@@ -576,6 +584,7 @@ fn estimate_jump(
         est_phases: &est_phases,
         geometry: &geometry,
         estimate: &r,
+        recorded: &recorded,
         attitude_deg: &attitude_deg,
         attitude_std_deg: &attitude_std_deg,
         // The initial attitude by its σ in degrees, the sensor parameters by their relative σ.
@@ -611,7 +620,7 @@ fn estimate_jump(
         std,
         rel_std,
         takeoff: phases.takeoff,
-        time: r.time.clone(),
+        time,
         attitude_deg,
         attitude_std_deg,
         noise,
@@ -709,9 +718,55 @@ fn params_json(
         noise_mode: r.noise_layout.mode.name().to_owned(),
         consistency: consistency_report(r),
         noise_used: Vec::new(),
+        bridged: Vec::new(),
+        magnetic_disturbances: Vec::new(),
+        starts: Vec::new(),
         log,
         provenance: None,
     }
+}
+
+/// What `params.json` lists of the robust fit: the bridged stretches, the magnetic
+/// disturbances left out and the starts tried.
+pub(crate) fn robustness_reports(model: &dyn Model, r: &MlEstimate, params: &mut Params) {
+    params.bridged = bridged_report(model, r);
+    params.magnetic_disturbances = r
+        .disturbances
+        .iter()
+        .map(|d| DisturbanceReport {
+            from_s: d.start,
+            to_s: d.end,
+            samples: d.samples,
+            peak_nis: d.peak,
+        })
+        .collect();
+    params.starts = r
+        .starts
+        .iter()
+        .map(|s| StartReport {
+            start: s.label.clone(),
+            cost: s.cost,
+            iterations: s.iterations,
+            explained: s.unexplained.is_none(),
+            kept: s.kept,
+        })
+        .collect();
+}
+
+/// The magnetic disturbances as the report shades them: each stretch covers its readings'
+/// sampling intervals, so that a single flagged sample is still visible.
+pub(crate) fn disturbance_spans(r: &MlEstimate) -> Vec<[f64; 2]> {
+    let half_step = |a: usize, b: usize| 0.5 * (r.time[b] - r.time[a]);
+    let last = r.time.len() - 1;
+    r.disturbances
+        .iter()
+        .map(|d| {
+            [
+                d.start - half_step(d.first.saturating_sub(1), d.first),
+                d.end + half_step(d.last, (d.last + 1).min(last)),
+            ]
+        })
+        .collect()
 }
 
 /// The estimated noise σ as `params.json` lists them (angles in degrees, as everywhere in the
@@ -753,6 +808,38 @@ pub(crate) fn consistency_report(r: &MlEstimate) -> ConsistencyReport {
         pseudo_attitude: r.consistency.pseudo.as_ref().map(class_report),
         within: r.consistency.all_within(),
     }
+}
+
+/// `params.json`'s `bridged`: a gap once with all its inputs, saturated readings per axis,
+/// each with the largest achievable attitude σ inside.
+fn bridged_report(model: &dyn Model, r: &MlEstimate) -> Vec<BridgedReport> {
+    let mut out: Vec<(usize, usize, BridgedReport)> = Vec::new();
+    for run in &r.bridged {
+        let input = model.inputs()[run.input].name.to_owned();
+        if let Some((_, _, b)) = out
+            .iter_mut()
+            .find(|(f, t, b)| (*f, *t) == (run.from, run.to) && b.kind == run.kind.name())
+        {
+            b.inputs.push(input);
+            continue;
+        }
+        let inside = (run.from + 1..run.to)
+            .flat_map(|k| r.achievable_std[k * r.nx..k * r.nx + 3].iter().copied())
+            .fold(0.0, f64::max);
+        out.push((
+            run.from,
+            run.to,
+            BridgedReport {
+                kind: run.kind.name().to_owned(),
+                inputs: vec![input],
+                from_s: run.start,
+                to_s: run.end,
+                samples: run.unknown(),
+                max_std_deg: inside.to_degrees(),
+            },
+        ));
+    }
+    out.into_iter().map(|(_, _, b)| b).collect()
 }
 
 /// The unit of a [`NOISE_COLUMNS`] column as `params.json` gives it.
@@ -870,6 +957,9 @@ pub(crate) mod report_inputs {
         pub est_phases: &'a est::Phases,
         pub geometry: &'a HillGeometry,
         pub estimate: &'a MlEstimate,
+        /// The estimate's samples that were recorded, in order: the recording's samples.
+        pub recorded: &'a [usize],
+        /// Per recorded sample.
         pub attitude_deg: &'a [[f64; 3]],
         pub attitude_std_deg: &'a [[f64; 3]],
         pub initial_attitude_std_deg: Vec<(String, Option<f64>)>,
@@ -949,7 +1039,8 @@ pub(crate) mod report_inputs {
     /// Writes `report.svg` with `crate::report`.
     pub(super) fn write(path: &Path, i: &Inputs) -> Result<()> {
         let r = i.estimate;
-        let n = r.time.len();
+        let n = i.recorded.len();
+        let time: Vec<f64> = i.recorded.iter().map(|&k| r.time[k]).collect();
         let z = est::build_measurements(i.model, i.input, i.est_phases, i.geometry)?;
         let output = |name: &str| i.model.outputs().iter().position(|o| o.name == name);
         let angles = ["roll", "pitch", "yaw"].map(output);
@@ -963,8 +1054,10 @@ pub(crate) mod report_inputs {
             .collect();
         // The magnetometer as the model predicts it at the smoothed states.
         let mag = ["mag_x", "mag_y", "mag_z"].map(output);
-        let mag_estimated: Vec<[f64; 3]> = (0..n)
-            .map(|k| mag.map(|m| m.map_or(f64::NAN, |m| r.output(k)[m])))
+        let mag_estimated: Vec<[f64; 3]> = i
+            .recorded
+            .iter()
+            .map(|&k| mag.map(|m| m.map_or(f64::NAN, |m| r.output(k)[m])))
             .collect();
         let bias = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"].map(|b| {
             r.names
@@ -990,21 +1083,27 @@ pub(crate) mod report_inputs {
         let truth_path = truth_path(&i.recording.path);
         let truth: Option<Vec<[f64; 3]>> = if truth_path.is_file() {
             let t = crate::formats::truth::load_truth_attitude(&truth_path)?;
-            crate::formats::truth::attitude_at(&t, &r.time)
+            crate::formats::truth::attitude_at(&t, &time)
         } else {
             None
         };
-        let class_of: Vec<usize> = r.noise_layout.class_of.iter().map(|c| c.index()).collect();
+        let class_of: Vec<usize> = i
+            .recorded
+            .iter()
+            .map(|&k| r.noise_layout.class_of[k].index())
+            .collect();
         let classes = est::NoiseClass::ALL.map(|c| c.name().to_owned()).to_vec();
-        let noise_classes = Strip::from_samples("noise class", classes, &r.time, &class_of);
+        let noise_classes = Strip::from_samples("noise class", classes, &time, &class_of);
+        let disturbed = disturbance_spans(r);
         let data = crate::report::ReportData {
             title: i.title.clone(),
-            time: &r.time,
+            time: &time,
             attitude_deg: i.attitude_deg,
             attitude_std_deg: i.attitude_std_deg,
             pseudo_deg: &pseudo_deg,
             phase_marks: &phase_marks,
             static_windows: &ph.static_windows,
+            magnetic_disturbances: &disturbed,
             mag_measured: &i.recording.mag,
             mag_estimated: &mag_estimated,
             gyro_corrected: &gyro_corrected,

@@ -24,11 +24,13 @@ use telemark_estimator::rest::{RestSettings, rest_windows};
 use telemark_models::Model;
 
 use super::estimate::report_inputs::{noise_report, noise_sigma};
-use super::estimate::{consistency_report, noise_parameters};
+use super::estimate::{
+    consistency_report, disturbance_spans, noise_parameters, robustness_reports,
+};
 use crate::formats::output::{
     AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
-use crate::formats::recording::{Recording, Units, load_recording};
+use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
 
 /// The model of a recording without a hill unless `--model` names another.
@@ -44,6 +46,8 @@ pub struct OrientationOptions {
     /// Levenberg-Marquardt iteration limit; `None` = the estimator's default.
     pub max_iterations: Option<usize>,
     pub noise: NoiseSettings,
+    /// Longest gap bridged, s (see `--max-gap`).
+    pub max_gap: f64,
 }
 
 /// What an orientation estimate wrote.
@@ -77,6 +81,9 @@ pub(crate) fn channels(rec: &Recording, drop_held: bool) -> est::Recording {
                     .collect(),
             );
         }
+    }
+    for (axis, saturated) in ["x", "y", "z"].iter().zip(saturated_samples(rec)) {
+        r = r.with_saturated(&format!("gyro_{axis}"), saturated);
     }
     r
 }
@@ -131,7 +138,8 @@ pub fn estimate_orientation(
     out: &Path,
 ) -> Result<Oriented> {
     let model = model_by_name(&opts.model)?;
-    let rec = load_recording(recording, opts.units)?;
+    let bytes = crate::formats::read_bytes(recording)?;
+    let rec = parse_recording_with_gaps(recording, &bytes, opts.units, opts.max_gap)?;
     let input = channels(&rec, true);
     let angles = check_model(model, &input, recording)?;
     let rest = rest_windows(&rec.time, &rec.gyro, &rec.acc, &RestSettings::default());
@@ -147,6 +155,7 @@ pub fn estimate_orientation(
         mode: opts.cost,
         sensitivities: opts.sensitivities,
         noise: opts.noise.clone(),
+        max_gap: opts.max_gap,
         ..Settings::default()
     };
     if let Some(n) = opts.max_iterations {
@@ -165,7 +174,8 @@ pub fn estimate_orientation(
     } else {
         Status::NotConverged
     };
-    let params = params_of(model, &r, opts, &warnings);
+    let mut params = params_of(model, &r, opts, &warnings);
+    robustness_reports(model, &r, &mut params);
     write_outputs(out, model, &rec, &r, angles, &params, &rest)?;
     Ok(Oriented {
         status,
@@ -226,6 +236,9 @@ fn params_of(
         noise_mode: r.noise_layout.mode.name().to_owned(),
         consistency: consistency_report(r),
         noise_used: Vec::new(),
+        bridged: Vec::new(),
+        magnetic_disturbances: Vec::new(),
+        starts: Vec::new(),
         log,
         provenance: None,
     }
@@ -291,23 +304,36 @@ fn write_outputs(
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     let deg = |v: f64| v.to_degrees();
-    let n = r.time.len();
-    let attitude_deg: Vec<[f64; 3]> = (0..n)
-        .map(|k| angles.map(|i| deg(r.output(k)[i])))
+    // One row per recorded sample: the samples inserted to bridge a gap stay internal.
+    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
+    let attitude_deg: Vec<[f64; 3]> = recorded
+        .iter()
+        .map(|&k| angles.map(|i| deg(r.output(k)[i])))
         .collect();
-    let std_deg: Vec<[f64; 3]> = (0..n)
-        .map(|k| angles.map(|i| deg(r.output_std[k * r.ny + i])))
+    let std_deg: Vec<[f64; 3]> = recorded
+        .iter()
+        .map(|&k| angles.map(|i| deg(r.output_std[k * r.ny + i])))
         .collect();
-    let rows: Vec<AttitudeRow> = (0..n)
-        .map(|k| AttitudeRow {
+    let rows: Vec<AttitudeRow> = recorded
+        .iter()
+        .zip(attitude_deg.iter().zip(&std_deg))
+        .map(|(&k, (a, s))| AttitudeRow {
             time_s: r.time[k],
-            angles_deg: attitude_deg[k],
-            std_deg: std_deg[k],
+            angles_deg: *a,
+            std_deg: *s,
         })
         .collect();
     let inputs = input_matrix(model, rec);
     let report_tmp = out.join(".report.svg.partial");
-    let report = report_data(model, rec, r, params, rest, &attitude_deg, &std_deg);
+    let report = report_data(
+        model,
+        rec,
+        r,
+        params,
+        (rest, &recorded),
+        &attitude_deg,
+        &std_deg,
+    );
     if let Err(e) = write_report_owned(&report_tmp, &report) {
         let _ = std::fs::remove_file(&report_tmp);
         return Err(e.context(format!("{}: cannot write report.svg", out.display())));
@@ -318,7 +344,7 @@ fn write_outputs(
             w,
             "time_s,heading_std_deg,inclination_std_deg,total_std_deg"
         )?;
-        for k in 0..n {
+        for &k in &recorded {
             let [h, i, t] = rotation_std(model, r, &inputs, angles, k).map(deg);
             writeln!(w, "{},{h:.6},{i:.6},{t:.6}", r.time[k])?;
         }
@@ -351,15 +377,17 @@ fn report_data<'a>(
     rec: &'a Recording,
     r: &'a MlEstimate,
     params: &Params,
-    rest: &[(f64, f64)],
+    (rest, recorded): (&[(f64, f64)], &[usize]),
     attitude_deg: &'a [[f64; 3]],
     std_deg: &'a [[f64; 3]],
 ) -> OwnedReport<'a> {
-    let n = r.time.len();
+    let n = recorded.len();
+    let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
     let output = |name: &str| model.outputs().iter().position(|o| o.name == name);
     let mag_index = ["mag_x", "mag_y", "mag_z"].map(output);
-    let mag_estimated = (0..n)
-        .map(|k| mag_index.map(|i| i.map_or(f64::NAN, |i| r.output(k)[i])))
+    let mag_estimated = recorded
+        .iter()
+        .map(|&k| mag_index.map(|i| i.map_or(f64::NAN, |i| r.output(k)[i])))
         .collect();
     let bias = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"].map(|name| {
         r.names
@@ -372,7 +400,10 @@ fn report_data<'a>(
         .iter()
         .map(|g| [g[0] - bias[0], g[1] - bias[1], g[2] - bias[2]])
         .collect();
-    let class_of: Vec<usize> = r.noise_layout.class_of.iter().map(|c| c.index()).collect();
+    let class_of: Vec<usize> = recorded
+        .iter()
+        .map(|&k| r.noise_layout.class_of[k].index())
+        .collect();
     let classes = est::NoiseClass::ALL.map(|c| c.name().to_owned()).to_vec();
     let noise_params: Vec<&Parameter> = params
         .parameters
@@ -389,7 +420,13 @@ fn report_data<'a>(
         .collect();
     OwnedReport {
         title: format!("{} ({})", rec.path.display(), model.name()),
-        time: &r.time,
+        strips: vec![Strip::from_samples(
+            "noise class",
+            classes,
+            &time,
+            &class_of,
+        )],
+        time,
         attitude_deg,
         std_deg,
         pseudo_deg: vec![[f64::NAN; 3]; n],
@@ -398,12 +435,7 @@ fn report_data<'a>(
         mag_estimated,
         gyro_corrected,
         parameters: relative,
-        strips: vec![Strip::from_samples(
-            "noise class",
-            classes,
-            &r.time,
-            &class_of,
-        )],
+        magnetic_disturbances: disturbance_spans(r),
         noise: noise_report(None, sigmas, &params.consistency),
     }
 }
@@ -411,11 +443,12 @@ fn report_data<'a>(
 /// The owned parts of a [`ReportData`] of an orientation estimate.
 struct OwnedReport<'a> {
     title: String,
-    time: &'a [f64],
+    time: Vec<f64>,
     attitude_deg: &'a [[f64; 3]],
     std_deg: &'a [[f64; 3]],
     pseudo_deg: Vec<[f64; 3]>,
     static_windows: Vec<[f64; 2]>,
+    magnetic_disturbances: Vec<[f64; 2]>,
     mag_measured: &'a [[f64; 3]],
     mag_estimated: Vec<[f64; 3]>,
     gyro_corrected: Vec<[f64; 3]>,
@@ -429,12 +462,13 @@ fn write_report_owned(path: &Path, o: &OwnedReport) -> Result<()> {
         path,
         &ReportData {
             title: o.title.clone(),
-            time: o.time,
+            time: &o.time,
             attitude_deg: o.attitude_deg,
             attitude_std_deg: o.std_deg,
             pseudo_deg: &o.pseudo_deg,
             phase_marks: &[],
             static_windows: &o.static_windows,
+            magnetic_disturbances: &o.magnetic_disturbances,
             mag_measured: o.mag_measured,
             mag_estimated: &o.mag_estimated,
             gyro_corrected: &o.gyro_corrected,

@@ -144,6 +144,7 @@ impl Synthetic {
             pseudo_deg: &self.pseudo,
             phase_marks: &self.marks,
             static_windows: &self.windows,
+            magnetic_disturbances: &[],
             mag_measured: &self.mag_measured,
             mag_estimated: &self.mag_estimated,
             gyro_corrected: &self.gyro,

@@ -29,6 +29,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use plotters::prelude::*;
 
 mod consistency;
+mod disturbances;
 mod layout;
 mod legend;
 mod noise;
@@ -67,6 +68,9 @@ pub struct ReportData<'a> {
     pub phase_marks: &'a [(&'a str, f64)],
     /// Static windows `[t0, t1]`, s.
     pub static_windows: &'a [[f64; 2]],
+    /// Stretches `[t0, t1]`, s, whose magnetometer readings the estimate left out as a local
+    /// disturbance; shaded in panel (b).
+    pub magnetic_disturbances: &'a [[f64; 2]],
     /// Measured magnetometer, µT.
     pub mag_measured: &'a [[f64; 3]],
     /// Magnetometer predicted by the estimate, µT.

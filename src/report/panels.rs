@@ -156,6 +156,7 @@ fn draw_sensors(
         ctx,
         data.time,
         &mag,
+        &ctx.disturbed,
     )?;
 
     let gyro: Vec<Series> = (0..3)
@@ -172,6 +173,7 @@ fn draw_sensors(
         ctx,
         data.time,
         &gyro,
+        &[],
     )
 }
 

@@ -234,6 +234,7 @@ fn degenerate_inputs_still_render() {
         pseudo_deg: &nan,
         phase_marks: &marks,
         static_windows: &[[5.0, 4.0]],
+        magnetic_disturbances: &[],
         mag_measured: &one,
         mag_estimated: &one,
         gyro_corrected: &zero,

@@ -24,21 +24,28 @@ use super::style::{
 pub(super) struct TimeContext {
     pub(super) x: Range<f64>,
     windows: Vec<(f64, f64)>,
+    /// The magnetic disturbances, shaded in the magnetometer's panel.
+    pub(super) disturbed: Vec<(f64, f64)>,
     marks: Vec<(String, f64)>,
     strips: Vec<Strip>,
+}
+
+/// The spans that can be drawn, clipped to `x`.
+fn spans_within(spans: &[[f64; 2]], x: &Range<f64>) -> Vec<(f64, f64)> {
+    spans
+        .iter()
+        .filter(|w| w[0].is_finite() && w[1].is_finite() && w[1] > w[0])
+        .map(|w| (w[0].max(x.start), w[1].min(x.end)))
+        .filter(|(a, b)| b > a)
+        .collect()
 }
 
 impl TimeContext {
     pub(super) fn new(data: &ReportData) -> Self {
         let (lo, hi) = finite_min_max(data.time.iter().copied()).unwrap_or((0.0, 1.0));
         let x = if hi > lo { lo..hi } else { lo - 0.5..hi + 0.5 };
-        let windows = data
-            .static_windows
-            .iter()
-            .filter(|w| w[0].is_finite() && w[1].is_finite() && w[1] > w[0])
-            .map(|w| (w[0].max(x.start), w[1].min(x.end)))
-            .filter(|(a, b)| b > a)
-            .collect();
+        let windows = spans_within(data.static_windows, &x);
+        let disturbed = spans_within(data.magnetic_disturbances, &x);
         let mut marks: Vec<(String, f64)> = data
             .phase_marks
             .iter()
@@ -50,6 +57,7 @@ impl TimeContext {
         TimeContext {
             x,
             windows,
+            disturbed,
             marks,
             strips,
         }
@@ -71,6 +79,7 @@ pub(super) fn series_panel(
     ctx: &TimeContext,
     time: &[f64],
     series: &[Series],
+    disturbed: &[(f64, f64)],
 ) -> DrawResult {
     let y = y_range(
         series
@@ -81,6 +90,7 @@ pub(super) fn series_panel(
     let mut chart = time_chart(area, Some(caption), ctx, y, y_desc, true)?;
     let mut lg = Legend::new();
     draw_context(&mut chart, ctx, &mut lg)?;
+    super::disturbances::draw(&mut chart, disturbed, &mut lg)?;
     for s in series {
         draw_line(
             &mut chart, time, &*s.value, s.style, &s.label, None, &mut lg,
