@@ -66,6 +66,13 @@ enum Command {
         /// Magnetometer white noise σ, µT. Default 1.
         #[arg(long, value_name = "SIGMA")]
         mag_noise: Option<f64>,
+        /// Give the two skis of a jump separate clocks: the right ski's recording starts up to
+        /// this many seconds before or after the left's (drawn per jump; clocks.truth.csv).
+        #[arg(long, value_name = "S", conflicts_with = "session_jumps")]
+        clock_offset_s: Option<f64>,
+        /// With --clock-offset-s: the right ski's clock runs up to this many ppm fast or slow.
+        #[arg(long, value_name = "PPM", requires = "clock_offset_s")]
+        clock_drift_ppm: Option<f64>,
     },
     /// Estimate the attitude and the sensor errors of one recording (one ski of one jump):
     /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg. Without --phases, a
@@ -342,6 +349,27 @@ fn report_estimate(
     }
 }
 
+/// `simulate`'s clock options, checked.
+fn clock_skew(
+    offset_s: Option<f64>,
+    drift_ppm: Option<f64>,
+) -> Result<Option<telemark::synthetic::ClockSkew>> {
+    let Some(max_offset_s) = offset_s else {
+        return Ok(None);
+    };
+    let max_drift_ppm = drift_ppm.unwrap_or(0.0);
+    if !(max_offset_s.is_finite() && max_offset_s >= 0.0) {
+        bail!("--clock-offset-s: {max_offset_s} is not a time in seconds (finite, not negative)");
+    }
+    if !(max_drift_ppm.is_finite() && (0.0..1e5).contains(&max_drift_ppm)) {
+        bail!("--clock-drift-ppm: {max_drift_ppm} is not a drift in ppm (0 to 100 000)");
+    }
+    Ok(Some(telemark::synthetic::ClockSkew {
+        max_offset_s,
+        max_drift_ppm,
+    }))
+}
+
 /// Errors are printed as one line with their causes, never as a backtrace.
 fn main() -> std::process::ExitCode {
     match run(Cli::parse()) {
@@ -383,6 +411,8 @@ fn run(cli: Cli) -> Result<()> {
             transition_shape,
             gyro_noise,
             mag_noise,
+            clock_offset_s,
+            clock_drift_ppm,
         } => {
             use telemark::formats::noise::parse_per_class;
             use telemark::formats::{field::parse_date, hill::resolve_hill};
@@ -417,6 +447,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     m => m,
                 },
+                clocks: clock_skew(clock_offset_s, clock_drift_ppm)?,
             };
             let written = write_camp(&out, &spec)?;
             match session_jumps {

@@ -41,7 +41,59 @@ pub struct CampSpec {
     pub gyro_noise: Option<[f64; 4]>,
     /// Magnetometer white noise, µT; `None` keeps the simulator's 1 µT.
     pub mag_noise: Option<f64>,
+    /// Separate clocks for the two skis of a jump; `None`: both on one clock, as before.
+    pub clocks: Option<ClockSkew>,
 }
+
+/// How far apart the two sensors' clocks of a jump may be: the right ski's recording gets the
+/// time axis `offset + (1 + drift) · t` of the left's `t`, with `offset` drawn uniformly from
+/// `±max_offset_s` and `drift` from `±max_drift_ppm` per jump (seeded), as two sensors started
+/// by hand a few seconds apart whose crystals differ by tens of ppm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockSkew {
+    pub max_offset_s: f64,
+    pub max_drift_ppm: f64,
+}
+
+/// The right ski's clock against the left's: it reads `offset_s + (1 + drift_ppm·1e-6) · t`
+/// when the left reads `t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    pub offset_s: f64,
+    pub drift_ppm: f64,
+}
+
+impl Clock {
+    /// The same clock as the left's.
+    pub const SHARED: Clock = Clock {
+        offset_s: 0.0,
+        drift_ppm: 0.0,
+    };
+
+    /// What this clock reads when the left ski's reads `t`.
+    pub fn at(self, t: f64) -> f64 {
+        self.offset_s + (1.0 + self.drift_ppm * 1e-6) * t
+    }
+
+    /// A jump's right-ski clock, drawn from its seed.
+    fn draw(skew: ClockSkew, seed: u64) -> Clock {
+        let mut rng = StdRng::seed_from_u64(seed ^ 0xc10c_c10c_5eed_0001);
+        let mut within = |max: f64| {
+            if max > 0.0 {
+                rng.random_range(-max..=max)
+            } else {
+                0.0
+            }
+        };
+        Clock {
+            offset_s: within(skew.max_offset_s),
+            drift_ppm: within(skew.max_drift_ppm),
+        }
+    }
+}
+
+/// The name of the file of true clocks that [`write_camp`] writes with [`ClockSkew`].
+pub const CLOCKS_TRUTH_FILE: &str = "clocks.truth.csv";
 
 /// The hill `simulate` uses unless given one: the paper's hill's position, a typical in-run
 /// (γ 35°, α 10.5°) and an azimuth chosen for the simulation. Not a surveyed hill.
@@ -69,7 +121,7 @@ pub struct WrittenRecording {
 /// The phases file of a simulated jump: [`est::Phases::from_simulated`] (the skis are in the
 /// in-run track at −γ from the first sample, so the straight-ramp pseudo measurements start
 /// there), with the static windows clipped to the recording.
-fn phases_of(jump: &sim::SimulatedJump) -> Phases {
+fn phases_of(jump: &sim::SimulatedJump, clock: Clock) -> Phases {
     let (first, last) = (jump.time[0], jump.time[jump.time.len() - 1]);
     let mut p = est::Phases::from_simulated(jump);
     // The simulator's last rest runs to the end of its timeline, past the last sample.
@@ -79,7 +131,22 @@ fn phases_of(jump: &sim::SimulatedJump) -> Phases {
         .map(|&(a, b)| (a.max(first), b.min(last)))
         .filter(|(a, b)| b > a)
         .collect();
-    Phases::from(&p)
+    let mut phases = Phases::from(&p);
+    if clock != Clock::SHARED {
+        for t in [
+            &mut phases.inrun_start,
+            &mut phases.transition_start,
+            &mut phases.table_start,
+            &mut phases.takeoff,
+        ] {
+            *t = clock.at(*t);
+        }
+        phases.landing = phases.landing.map(|t| clock.at(t));
+        for w in &mut phases.static_windows {
+            *w = w.map(|t| clock.at(t));
+        }
+    }
+    phases
 }
 
 /// The 12 true parameters: the sensor's errors and the attitude at the recording's first sample.
@@ -184,6 +251,9 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         spec.seed, spec.date
     );
     let mut written = Vec::new();
+    if let (Some(_), Some(_)) = (spec.clocks, spec.session_jumps) {
+        anyhow::bail!("separate clocks are simulated for camps of single jumps, not sessions");
+    }
     if let Some(n) = spec.session_jumps {
         let _ = writeln!(
             manifest,
@@ -217,13 +287,28 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
         return Ok(written);
     }
+    let mut clocks = String::from("athlete,jump,left_id,right_id,offset_s,drift_ppm\n");
     for athlete in 1..=spec.athletes {
         for jump in 1..=spec.jumps {
             // Both skis of a jump share the seed: the same jump, mirrored, different sensors.
             let seed = spec.seed * 1_000_000 + u64::from(athlete) * 1000 + u64::from(jump);
-            for (side, ski) in [(Side::Left, "left"), (Side::Right, "right")] {
-                let simulated = sim::simulate(&jump_config(side, seed, spec, field))?;
-                let id = format!("a{athlete:02}-j{jump:02}-{ski}");
+            let right_clock = spec.clocks.map_or(Clock::SHARED, |c| Clock::draw(c, seed));
+            let ids = ["left", "right"].map(|ski| format!("a{athlete:02}-j{jump:02}-{ski}"));
+            for ((side, ski), id) in [(Side::Left, "left"), (Side::Right, "right")]
+                .into_iter()
+                .zip(&ids)
+            {
+                let mut simulated = sim::simulate(&jump_config(side, seed, spec, field))?;
+                let clock = match side {
+                    Side::Left => Clock::SHARED,
+                    Side::Right => right_clock,
+                };
+                let phases = phases_of(&simulated, clock);
+                if clock != Clock::SHARED {
+                    for t in &mut simulated.time {
+                        *t = clock.at(*t);
+                    }
+                }
                 let entry =
                     format!("athlete = \"athlete {athlete}\"\njump = {jump}\nski = \"{ski}\"\n");
                 let series = Series {
@@ -234,12 +319,21 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
                     attitude: &simulated.attitude,
                     errors: &simulated.errors,
                 };
-                let phases = phases_of(&simulated);
                 let w =
-                    write_recording_files(out, &id, &series, Some(&phases), &entry, &mut manifest)?;
+                    write_recording_files(out, id, &series, Some(&phases), &entry, &mut manifest)?;
                 written.push(w);
             }
+            let _ = writeln!(
+                clocks,
+                "athlete {athlete},{jump},{},{},{},{}",
+                ids[0], ids[1], right_clock.offset_s, right_clock.drift_ppm
+            );
         }
+    }
+    if spec.clocks.is_some() {
+        write_atomic(&out.join(CLOCKS_TRUTH_FILE), |w| {
+            w.write_all(clocks.as_bytes())
+        })?;
     }
     write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
     Ok(written)

@@ -66,6 +66,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
         transition: Default::default(),
         gyro_noise: None,
         mag_noise: None,
+        clocks: None,
     };
     println!(
         "telemark demo: {} athletes × {} jumps × both skis, simulated into {}",
