@@ -3,5 +3,7 @@
 
 pub mod commands;
 pub mod formats;
+pub mod html;
+pub mod jumps;
 pub mod report;
 pub mod synthetic;

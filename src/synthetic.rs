@@ -56,18 +56,25 @@ pub struct ClockSkew {
 }
 
 /// The right ski's clock against the left's: it reads `offset_s + (1 + drift_ppm·1e-6) · t`
-/// when the left reads `t`.
+/// when the left reads `t`, and it samples `sampling_phase` of a sample interval after the
+/// left does (two sensors never sample at the same instants).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Clock {
     pub offset_s: f64,
     pub drift_ppm: f64,
+    /// In [0, 1), a multiple of 1/[`PHASE_STEPS`].
+    pub sampling_phase: f64,
 }
+
+/// The right ski's sampling instants are simulated on a grid this much finer than its rate.
+pub const PHASE_STEPS: usize = 10;
 
 impl Clock {
     /// The same clock as the left's.
     pub const SHARED: Clock = Clock {
         offset_s: 0.0,
         drift_ppm: 0.0,
+        sampling_phase: 0.0,
     };
 
     /// What this clock reads when the left ski's reads `t`.
@@ -88,8 +95,42 @@ impl Clock {
         Clock {
             offset_s: within(skew.max_offset_s),
             drift_ppm: within(skew.max_drift_ppm),
+            sampling_phase: rng.random_range(0..PHASE_STEPS) as f64 / PHASE_STEPS as f64,
         }
     }
+}
+
+/// Simulates a ski whose sensor samples `phase` of a sample interval late: on a grid
+/// [`PHASE_STEPS`] times finer, then every `PHASE_STEPS`-th sample from the phase's (the
+/// noise is white per sample, so each kept sample has the noise of the coarse rate).
+fn simulate_with_phase(config: &JumpConfig, phase: f64) -> Result<sim::SimulatedJump> {
+    if phase == 0.0 {
+        return Ok(sim::simulate(config)?);
+    }
+    let fine = sim::simulate(&JumpConfig {
+        rate: config.rate * PHASE_STEPS as f64,
+        ..config.clone()
+    })?;
+    let first = (phase * PHASE_STEPS as f64).round() as usize;
+    let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> {
+        v.iter().skip(first).step_by(PHASE_STEPS).copied().collect()
+    };
+    Ok(sim::SimulatedJump {
+        time: fine
+            .time
+            .iter()
+            .skip(first)
+            .step_by(PHASE_STEPS)
+            .copied()
+            .collect(),
+        attitude: pick(&fine.attitude),
+        body_rate: pick(&fine.body_rate),
+        gyro: pick(&fine.gyro),
+        accel: pick(&fine.accel),
+        mag: pick(&fine.mag),
+        config: config.clone(),
+        ..fine
+    })
 }
 
 /// The name of the file of true clocks that [`write_camp`] writes with [`ClockSkew`].
@@ -287,7 +328,8 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
         return Ok(written);
     }
-    let mut clocks = String::from("athlete,jump,left_id,right_id,offset_s,drift_ppm\n");
+    let mut clocks =
+        String::from("athlete,jump,left_id,right_id,offset_s,drift_ppm,sampling_phase\n");
     for athlete in 1..=spec.athletes {
         for jump in 1..=spec.jumps {
             // Both skis of a jump share the seed: the same jump, mirrored, different sensors.
@@ -298,11 +340,12 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
                 .into_iter()
                 .zip(&ids)
             {
-                let mut simulated = sim::simulate(&jump_config(side, seed, spec, field))?;
                 let clock = match side {
                     Side::Left => Clock::SHARED,
                     Side::Right => right_clock,
                 };
+                let config = jump_config(side, seed, spec, field);
+                let mut simulated = simulate_with_phase(&config, clock.sampling_phase)?;
                 let phases = phases_of(&simulated, clock);
                 if clock != Clock::SHARED {
                     for t in &mut simulated.time {
@@ -325,8 +368,12 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
             }
             let _ = writeln!(
                 clocks,
-                "athlete {athlete},{jump},{},{},{},{}",
-                ids[0], ids[1], right_clock.offset_s, right_clock.drift_ppm
+                "athlete {athlete},{jump},{},{},{},{},{}",
+                ids[0],
+                ids[1],
+                right_clock.offset_s,
+                right_clock.drift_ppm,
+                right_clock.sampling_phase
             );
         }
     }

@@ -61,6 +61,8 @@ pub struct BatchOptions {
     /// Skip the recordings whose outputs are complete and were made from the same inputs and
     /// settings (see `resume`), reading their summary rows back from those outputs.
     pub resume: bool,
+    /// Also write the camp report `OUT/report.html` (after the jump analysis).
+    pub report: bool,
 }
 
 /// One estimate's outcome: a recording's, or one jump's of a session recording.
@@ -120,6 +122,8 @@ pub struct BatchOutcome {
     /// The summary's rows, in manifest order: skipped recordings' read back from their outputs.
     pub rows: Vec<SummaryRow>,
     pub summary_path: PathBuf,
+    /// The jump analysis and the report (not for a shard: it needs the whole camp).
+    pub analysis: Option<crate::jumps::AfterBatch>,
 }
 
 impl BatchOutcome {
@@ -269,6 +273,7 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         rerun: Vec::new(),
         rows: Vec::new(),
         summary_path: out.join(summary_name(opts.shard)),
+        analysis: None,
     };
     for (r, d) in chosen.iter().zip(done) {
         match d.resumed {
@@ -280,6 +285,9 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         outcome.rows.extend(d.rows);
     }
     write_summary(&outcome.summary_path, &outcome.rows)?;
+    if opts.shard.is_none() {
+        outcome.analysis = Some(crate::jumps::after_batch(&outcome.camp, out, opts.report)?);
+    }
     Ok(outcome)
 }
 

@@ -85,6 +85,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
             shard: None,
             max_iterations: None,
             resume: false,
+            report: false,
         },
     )?;
     let batched = t.elapsed();
