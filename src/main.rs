@@ -147,6 +147,16 @@ enum Command {
         /// estimate the others; the summary lists all of them.
         #[arg(long)]
         resume: bool,
+        /// Also write the camp report OUT/report.html (as `telemark report OUT`).
+        #[arg(long)]
+        report: bool,
+    },
+    /// Write the camp report OUT/report.html from a batch's outputs in OUT: one self-contained
+    /// page (no network, no external files) with the camp at a glance, the V-angle curves per
+    /// athlete, every jump's figures and the failures with their reasons.
+    Report {
+        /// The batch's output folder.
+        out: std::path::PathBuf,
     },
     /// Simulate a small camp (2 athletes × 2 jumps × both skis), batch it, and print the
     /// estimated vs true parameters and attitude errors.
@@ -604,6 +614,7 @@ fn run(cli: Cli) -> Result<()> {
             shard,
             max_iterations,
             resume,
+            report,
         } => {
             use telemark::commands::{BatchOptions, batch};
             use telemark::formats::output::Status;
@@ -612,6 +623,7 @@ fn run(cli: Cli) -> Result<()> {
                 shard: shard.as_deref().map(str::parse).transpose()?,
                 max_iterations,
                 resume,
+                report,
             };
             let o = batch(&manifest, &out, &opts)?;
             if resume {
@@ -642,6 +654,12 @@ fn run(cli: Cli) -> Result<()> {
                 o.failed(),
                 o.summary_path.display()
             );
+            if let Some(a) = &o.analysis {
+                println!("{}", a.jumps.sentence());
+                if let Some(page) = &a.report {
+                    println!("camp report in {}", page.display());
+                }
+            }
             if o.failed() > 0 {
                 bail!(
                     "{} of {} {noun} failed (see {})",
@@ -650,6 +668,10 @@ fn run(cli: Cli) -> Result<()> {
                     o.summary_path.display()
                 );
             }
+        }
+        Command::Report { out } => {
+            let page = telemark::html::write_report(&out)?;
+            println!("camp report in {}", page.display());
         }
         Command::Demo { out, jobs } => {
             telemark::commands::demo(&telemark::commands::DemoOptions { out, jobs })?;
