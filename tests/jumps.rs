@@ -58,6 +58,8 @@ fn truth_on_left_clock(path: &Path, clock: (f64, f64)) -> Attitude {
 
 struct Tally {
     compared: usize,
+    /// Every |z|, for the report.
+    z: Vec<f64>,
     worst: (f64, String),
 }
 
@@ -98,6 +100,7 @@ fn compare(
         };
         let z = (value - truth.value) / std;
         tally.compared += 1;
+        tally.z.push(z.abs());
         let text = format!(
             "{} {}: {value:.3} vs true {:.3} ± {std:.3} {} (z {z:.2})",
             jump.folder, t.name, truth.value, t.unit
@@ -152,6 +155,7 @@ fn clocks_are_aligned_and_metrics_match_the_truth_on_a_simulated_camp() {
     let clocks = true_clocks(&camp.join("clocks.truth.csv"));
     let mut tally = Tally {
         compared: 0,
+        z: Vec::new(),
         worst: (0.0, String::new()),
     };
     let (mut outside, mut worst_offset, mut jumps) = (Vec::new(), 0.0f64, 0);
@@ -183,6 +187,8 @@ fn clocks_are_aligned_and_metrics_match_the_truth_on_a_simulated_camp() {
         tally.worst.0,
         tally.worst.1
     );
+    tally.z.sort_by(|a, b| b.total_cmp(a));
+    println!("largest |z|: {:.2?}", &tally.z[..5.min(tally.z.len())]);
     assert!(jumps >= 20, "{jumps} jumps");
     assert!(worst_offset <= 0.010, "worst offset error {worst_offset} s");
     // The bar is every metric within 3 σ; measured on this camp, 359 of 360 are and

@@ -108,7 +108,7 @@ fn resample(
 ) -> Uniform {
     let (first, last) = (a.time[0], a.time[a.time.len() - 1]);
     let dt = (last - first) / (points - 1) as f64;
-    let mut v = vec![Vec::with_capacity(points); 3];
+    let mut v: Vec<Vec<Option<i32>>> = (0..3).map(|_| Vec::with_capacity(points)).collect();
     for k in 0..points {
         let at = a.at((first + k as f64 * dt).min(last));
         for (j, col) in v.iter_mut().enumerate() {
@@ -166,7 +166,9 @@ fn flight_series(s: &SeriesFile) -> Option<Uniform> {
         .iter()
         .map(|n| s.column(n).unwrap_or(&[]))
         .collect();
-    let mut v = vec![Vec::with_capacity(points); DRAWN_SERIES.len() + 1];
+    let mut v: Vec<Vec<Option<i32>>> = (0..=DRAWN_SERIES.len())
+        .map(|_| Vec::with_capacity(points))
+        .collect();
     for k in 0..points {
         let t = first + k as f64 * FLIGHT_DT;
         let i = s.time.partition_point(|&x| x <= t + 1e-9).saturating_sub(1);

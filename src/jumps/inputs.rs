@@ -91,16 +91,25 @@ const ATTITUDE_COLUMNS: [&str; 7] = [
     "yaw_std_deg",
 ];
 
-/// Reads `attitude.csv`; a mistake is reported with the file, line and column.
-pub fn load_attitude(path: &Path) -> Result<Attitude> {
+/// A CSV file opened, with its header.
+pub fn open_csv(
+    path: &Path,
+    trim: csv::Trim,
+) -> Result<(csv::Reader<std::fs::File>, csv::StringRecord)> {
     let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
+        .trim(trim)
         .from_path(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let header = reader
         .headers()
         .with_context(|| format!("{}:1: cannot read the header", path.display()))?
         .clone();
+    Ok((reader, header))
+}
+
+/// Reads `attitude.csv`; a mistake is reported with the file, line and column.
+pub fn load_attitude(path: &Path) -> Result<Attitude> {
+    let (mut reader, header) = open_csv(path, csv::Trim::All)?;
     let index = column_indices(path, &header, &ATTITUDE_COLUMNS)?;
     let mut a = Attitude::default();
     for (row, record) in reader.records().enumerate() {
@@ -182,13 +191,7 @@ impl SummaryEntry {
 
 /// Reads `summary.csv` (by column names, so columns added later do not matter).
 pub fn load_summary(path: &Path) -> Result<Vec<SummaryEntry>> {
-    let mut reader = csv::ReaderBuilder::new()
-        .from_path(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    let header = reader
-        .headers()
-        .with_context(|| format!("{}:1: cannot read the header", path.display()))?
-        .clone();
+    let (mut reader, header) = open_csv(path, csv::Trim::None)?;
     let index = column_indices(path, &header, &["id", "status", "error", "iterations"])?;
     let mut rows = Vec::new();
     for (row, record) in reader.records().enumerate() {
@@ -277,16 +280,16 @@ pub fn flight_times(e: &Estimate, camp: &Camp) -> Result<(FlightTimes, Option<St
         .map(|p| p.jump.takeoff_s)
         .or_else(|| e.summary.value("takeoff_s"))
         .ok_or_else(|| anyhow!("{}: no take-off time", params_path.display()))?;
-    if let Some(path) = &e.entry.phases {
-        if let Some(landing) = load_phases(path)?.landing {
-            return Ok((
-                FlightTimes {
-                    takeoff,
-                    landing: Some(landing),
-                },
-                None,
-            ));
-        }
+    if let Some(path) = &e.entry.phases
+        && let Some(landing) = load_phases(path)?.landing
+    {
+        return Ok((
+            FlightTimes {
+                takeoff,
+                landing: Some(landing),
+            },
+            None,
+        ));
     }
     let landing = detected_landing(&e.entry.file, takeoff, &camp.hill, camp);
     Ok(match landing {

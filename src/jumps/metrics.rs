@@ -712,7 +712,7 @@ mod tests {
     #[test]
     fn summary_of_a_known_v() {
         let v = |t: f64| {
-            if t < 0.0 || t > 3.0 {
+            if !(0.0..=3.0).contains(&t) {
                 0.0
             } else {
                 30.0 * (t / 0.6).min(1.0).min((3.0 - t) / 0.6)

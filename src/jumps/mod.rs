@@ -277,21 +277,14 @@ fn flight_on_reference(
         landing: r.flight.landing.map(|l| l - offset),
     };
     let (l, r) = (left.map(|l| l.flight), right.map(on_left));
-    if let (
-        Some(FlightTimes {
-            landing: Some(a), ..
-        }),
-        Some(FlightTimes {
-            landing: Some(b), ..
-        }),
-    ) = (l, r)
+    let landings = (l.and_then(|l| l.landing), r.and_then(|r| r.landing));
+    if let (Some(a), Some(b)) = landings
+        && (a - b).abs() > 0.1
     {
-        if (a - b).abs() > 0.1 {
-            notes.push(format!(
-                "the two skis' landings are {:.2} s apart after the clock alignment",
-                (a - b).abs()
-            ));
-        }
+        notes.push(format!(
+            "the two skis' landings are {:.2} s apart after the clock alignment",
+            (a - b).abs()
+        ));
     }
     let takeoff = l.or(r)?.takeoff;
     let landing = l.and_then(|l| l.landing).or(r.and_then(|r| r.landing));

@@ -261,7 +261,7 @@ pub fn align(
     };
     let takeoff_offset = takeoff_right - takeoff_left;
     let step = left.sample_interval().min(right.sample_interval());
-    if !(step > 0.0) {
+    if step.is_nan() || step <= 0.0 {
         return Err("the recordings have no sample interval".into());
     }
     let n = (SEARCH_S / step).ceil() as i64;
