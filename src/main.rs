@@ -66,6 +66,13 @@ enum Command {
         /// Magnetometer white noise σ, µT. Default 1.
         #[arg(long, value_name = "SIGMA")]
         mag_noise: Option<f64>,
+        /// Give the two skis of a jump separate clocks: the right ski's recording starts up to
+        /// this many seconds before or after the left's (drawn per jump; clocks.truth.csv).
+        #[arg(long, value_name = "S", conflicts_with = "session_jumps")]
+        clock_offset_s: Option<f64>,
+        /// With --clock-offset-s: the right ski's clock runs up to this many ppm fast or slow.
+        #[arg(long, value_name = "PPM", requires = "clock_offset_s")]
+        clock_drift_ppm: Option<f64>,
     },
     /// Estimate the attitude and the sensor errors of one recording (one ski of one jump):
     /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg. Without --phases, a
@@ -153,6 +160,16 @@ enum Command {
         /// estimate the others; the summary lists all of them.
         #[arg(long)]
         resume: bool,
+        /// Also write the camp report OUT/report.html (as `telemark report OUT`).
+        #[arg(long)]
+        report: bool,
+    },
+    /// Write the camp report OUT/report.html from a batch's outputs in OUT: one self-contained
+    /// page (no network, no external files) with the camp at a glance, the V-angle curves per
+    /// athlete, every jump's figures and the failures with their reasons.
+    Report {
+        /// The batch's output folder.
+        out: std::path::PathBuf,
     },
     /// Simulate a small camp (2 athletes × 2 jumps × both skis), batch it, and print the
     /// estimated vs true parameters and attitude errors.
@@ -396,6 +413,27 @@ fn report_orientation(
     );
 }
 
+/// `simulate`'s clock options, checked.
+fn clock_skew(
+    offset_s: Option<f64>,
+    drift_ppm: Option<f64>,
+) -> Result<Option<telemark::synthetic::ClockSkew>> {
+    let Some(max_offset_s) = offset_s else {
+        return Ok(None);
+    };
+    let max_drift_ppm = drift_ppm.unwrap_or(0.0);
+    if !(max_offset_s.is_finite() && max_offset_s >= 0.0) {
+        bail!("--clock-offset-s: {max_offset_s} is not a time in seconds (finite, not negative)");
+    }
+    if !(max_drift_ppm.is_finite() && (0.0..1e5).contains(&max_drift_ppm)) {
+        bail!("--clock-drift-ppm: {max_drift_ppm} is not a drift in ppm (0 to 100 000)");
+    }
+    Ok(Some(telemark::synthetic::ClockSkew {
+        max_offset_s,
+        max_drift_ppm,
+    }))
+}
+
 /// Errors are printed as one line with their causes, never as a backtrace.
 fn main() -> std::process::ExitCode {
     match run(Cli::parse()) {
@@ -437,6 +475,8 @@ fn run(cli: Cli) -> Result<()> {
             transition_shape,
             gyro_noise,
             mag_noise,
+            clock_offset_s,
+            clock_drift_ppm,
         } => {
             use telemark::formats::noise::parse_per_class;
             use telemark::formats::{field::parse_date, hill::resolve_hill};
@@ -471,6 +511,7 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     m => m,
                 },
+                clocks: clock_skew(clock_offset_s, clock_drift_ppm)?,
             };
             let written = write_camp(&out, &spec)?;
             match session_jumps {
@@ -687,6 +728,7 @@ fn run(cli: Cli) -> Result<()> {
             max_iterations,
             model,
             resume,
+            report,
         } => {
             use telemark::commands::{BatchOptions, batch};
             use telemark::formats::output::Status;
@@ -696,6 +738,7 @@ fn run(cli: Cli) -> Result<()> {
                 max_iterations,
                 model,
                 resume,
+                report,
             };
             let o = batch(&manifest, &out, &opts)?;
             if resume {
@@ -726,6 +769,12 @@ fn run(cli: Cli) -> Result<()> {
                 o.failed(),
                 o.summary_path.display()
             );
+            if let Some(a) = &o.analysis {
+                println!("{}", a.jumps.sentence());
+                if let Some(page) = &a.report {
+                    println!("camp report in {}", page.display());
+                }
+            }
             if o.failed() > 0 {
                 bail!(
                     "{} of {} {noun} failed (see {})",
@@ -734,6 +783,10 @@ fn run(cli: Cli) -> Result<()> {
                     o.summary_path.display()
                 );
             }
+        }
+        Command::Report { out } => {
+            let page = telemark::html::write_report(&out)?;
+            println!("camp report in {}", page.display());
         }
         Command::Demo { out, jobs } => {
             telemark::commands::demo(&telemark::commands::DemoOptions { out, jobs })?;

@@ -41,7 +41,100 @@ pub struct CampSpec {
     pub gyro_noise: Option<[f64; 4]>,
     /// Magnetometer white noise, µT; `None` keeps the simulator's 1 µT.
     pub mag_noise: Option<f64>,
+    /// Separate clocks for the two skis of a jump; `None`: both on one clock, as before.
+    pub clocks: Option<ClockSkew>,
 }
+
+/// How far apart the two sensors' clocks of a jump may be: the right ski's recording gets the
+/// time axis `offset + (1 + drift) · t` of the left's `t`, with `offset` drawn uniformly from
+/// `±max_offset_s` and `drift` from `±max_drift_ppm` per jump (seeded), as two sensors started
+/// by hand a few seconds apart whose crystals differ by tens of ppm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockSkew {
+    pub max_offset_s: f64,
+    pub max_drift_ppm: f64,
+}
+
+/// The right ski's clock against the left's: it reads `offset_s + (1 + drift_ppm·1e-6) · t`
+/// when the left reads `t`, and it samples `sampling_phase` of a sample interval after the
+/// left does (two sensors never sample at the same instants).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Clock {
+    pub offset_s: f64,
+    pub drift_ppm: f64,
+    /// In [0, 1), a multiple of 1/[`PHASE_STEPS`].
+    pub sampling_phase: f64,
+}
+
+/// The right ski's sampling instants are simulated on a grid this much finer than its rate.
+pub const PHASE_STEPS: usize = 10;
+
+impl Clock {
+    /// The same clock as the left's.
+    pub const SHARED: Clock = Clock {
+        offset_s: 0.0,
+        drift_ppm: 0.0,
+        sampling_phase: 0.0,
+    };
+
+    /// What this clock reads when the left ski's reads `t`.
+    pub fn at(self, t: f64) -> f64 {
+        self.offset_s + (1.0 + self.drift_ppm * 1e-6) * t
+    }
+
+    /// A jump's right-ski clock, drawn from its seed.
+    fn draw(skew: ClockSkew, seed: u64) -> Clock {
+        let mut rng = StdRng::seed_from_u64(seed ^ 0xc10c_c10c_5eed_0001);
+        let mut within = |max: f64| {
+            if max > 0.0 {
+                rng.random_range(-max..=max)
+            } else {
+                0.0
+            }
+        };
+        Clock {
+            offset_s: within(skew.max_offset_s),
+            drift_ppm: within(skew.max_drift_ppm),
+            sampling_phase: rng.random_range(0..PHASE_STEPS) as f64 / PHASE_STEPS as f64,
+        }
+    }
+}
+
+/// Simulates a ski whose sensor samples `phase` of a sample interval late: on a grid
+/// [`PHASE_STEPS`] times finer, then every `PHASE_STEPS`-th sample from the phase's (the
+/// noise is white per sample, so each kept sample has the noise of the coarse rate).
+fn simulate_with_phase(config: &JumpConfig, phase: f64) -> Result<sim::SimulatedJump> {
+    if phase == 0.0 {
+        return Ok(sim::simulate(config)?);
+    }
+    let fine = sim::simulate(&JumpConfig {
+        rate: config.rate * PHASE_STEPS as f64,
+        ..config.clone()
+    })?;
+    let first = (phase * PHASE_STEPS as f64).round() as usize;
+    let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> {
+        v.iter().skip(first).step_by(PHASE_STEPS).copied().collect()
+    };
+    Ok(sim::SimulatedJump {
+        time: fine
+            .time
+            .iter()
+            .skip(first)
+            .step_by(PHASE_STEPS)
+            .copied()
+            .collect(),
+        attitude: pick(&fine.attitude),
+        body_rate: pick(&fine.body_rate),
+        gyro: pick(&fine.gyro),
+        accel: pick(&fine.accel),
+        mag: pick(&fine.mag),
+        config: config.clone(),
+        ..fine
+    })
+}
+
+/// The name of the file of true clocks that [`write_camp`] writes with [`ClockSkew`].
+pub const CLOCKS_TRUTH_FILE: &str = "clocks.truth.csv";
 
 /// The hill `simulate` uses unless given one: the paper's hill's position, a typical in-run
 /// (γ 35°, α 10.5°) and an azimuth chosen for the simulation. Not a surveyed hill.
@@ -69,7 +162,7 @@ pub struct WrittenRecording {
 /// The phases file of a simulated jump: [`est::Phases::from_simulated`] (the skis are in the
 /// in-run track at −γ from the first sample, so the straight-ramp pseudo measurements start
 /// there), with the static windows clipped to the recording.
-fn phases_of(jump: &sim::SimulatedJump) -> Phases {
+fn phases_of(jump: &sim::SimulatedJump, clock: Clock) -> Phases {
     let (first, last) = (jump.time[0], jump.time[jump.time.len() - 1]);
     let mut p = est::Phases::from_simulated(jump);
     // The simulator's last rest runs to the end of its timeline, past the last sample.
@@ -79,7 +172,22 @@ fn phases_of(jump: &sim::SimulatedJump) -> Phases {
         .map(|&(a, b)| (a.max(first), b.min(last)))
         .filter(|(a, b)| b > a)
         .collect();
-    Phases::from(&p)
+    let mut phases = Phases::from(&p);
+    if clock != Clock::SHARED {
+        for t in [
+            &mut phases.inrun_start,
+            &mut phases.transition_start,
+            &mut phases.table_start,
+            &mut phases.takeoff,
+        ] {
+            *t = clock.at(*t);
+        }
+        phases.landing = phases.landing.map(|t| clock.at(t));
+        for w in &mut phases.static_windows {
+            *w = w.map(|t| clock.at(t));
+        }
+    }
+    phases
 }
 
 /// The 12 true parameters: the sensor's errors and the attitude at the recording's first sample.
@@ -184,6 +292,9 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         spec.seed, spec.date
     );
     let mut written = Vec::new();
+    if let (Some(_), Some(_)) = (spec.clocks, spec.session_jumps) {
+        anyhow::bail!("separate clocks are simulated for camps of single jumps, not sessions");
+    }
     if let Some(n) = spec.session_jumps {
         let _ = writeln!(
             manifest,
@@ -217,13 +328,30 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
         return Ok(written);
     }
+    let mut clocks =
+        String::from("athlete,jump,left_id,right_id,offset_s,drift_ppm,sampling_phase\n");
     for athlete in 1..=spec.athletes {
         for jump in 1..=spec.jumps {
             // Both skis of a jump share the seed: the same jump, mirrored, different sensors.
             let seed = spec.seed * 1_000_000 + u64::from(athlete) * 1000 + u64::from(jump);
-            for (side, ski) in [(Side::Left, "left"), (Side::Right, "right")] {
-                let simulated = sim::simulate(&jump_config(side, seed, spec, field))?;
-                let id = format!("a{athlete:02}-j{jump:02}-{ski}");
+            let right_clock = spec.clocks.map_or(Clock::SHARED, |c| Clock::draw(c, seed));
+            let ids = ["left", "right"].map(|ski| format!("a{athlete:02}-j{jump:02}-{ski}"));
+            for ((side, ski), id) in [(Side::Left, "left"), (Side::Right, "right")]
+                .into_iter()
+                .zip(&ids)
+            {
+                let clock = match side {
+                    Side::Left => Clock::SHARED,
+                    Side::Right => right_clock,
+                };
+                let config = jump_config(side, seed, spec, field);
+                let mut simulated = simulate_with_phase(&config, clock.sampling_phase)?;
+                let phases = phases_of(&simulated, clock);
+                if clock != Clock::SHARED {
+                    for t in &mut simulated.time {
+                        *t = clock.at(*t);
+                    }
+                }
                 let entry =
                     format!("athlete = \"athlete {athlete}\"\njump = {jump}\nski = \"{ski}\"\n");
                 let series = Series {
@@ -234,12 +362,25 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
                     attitude: &simulated.attitude,
                     errors: &simulated.errors,
                 };
-                let phases = phases_of(&simulated);
                 let w =
-                    write_recording_files(out, &id, &series, Some(&phases), &entry, &mut manifest)?;
+                    write_recording_files(out, id, &series, Some(&phases), &entry, &mut manifest)?;
                 written.push(w);
             }
+            let _ = writeln!(
+                clocks,
+                "athlete {athlete},{jump},{},{},{},{},{}",
+                ids[0],
+                ids[1],
+                right_clock.offset_s,
+                right_clock.drift_ppm,
+                right_clock.sampling_phase
+            );
         }
+    }
+    if spec.clocks.is_some() {
+        write_atomic(&out.join(CLOCKS_TRUTH_FILE), |w| {
+            w.write_all(clocks.as_bytes())
+        })?;
     }
     write_atomic(&out.join("camp.toml"), |w| w.write_all(manifest.as_bytes()))?;
     Ok(written)

@@ -66,6 +66,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
         transition: Default::default(),
         gyro_noise: None,
         mag_noise: None,
+        clocks: None,
     };
     println!(
         "telemark demo: {} athletes × {} jumps × both skis, simulated into {}",
@@ -85,6 +86,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
             max_iterations: None,
             model: None,
             resume: false,
+            report: false,
         },
     )?;
     let batched = t.elapsed();
