@@ -141,6 +141,8 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
                 };
             }
         }
+        // Its smoother's storage is as large as the second stage's: freed before that starts.
+        drop(obj);
         let mut rest = settings.clone();
         rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(first.iterations);
         rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(first.evaluations);
@@ -228,7 +230,7 @@ fn consistency_at<M: Model + ?Sized>(
     let class_of = &setup.noise.class_of;
     let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
     let per_class = obj.normalised_innovations(theta, sensors, &index, NoiseClass::ALL.len())?;
-    let mut samples = [0usize; 4];
+    let mut samples = [0usize; NoiseClass::ALL.len()];
     for (k, c) in class_of.iter().enumerate() {
         if setup.measurements.mask(k) & sensors != 0 {
             samples[c.index()] += 1;

@@ -561,11 +561,12 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         let model = self.ctx.model;
         let setup = self.ctx.setup;
         let est = self.run_at(theta)?;
+        // J C Jᵀ becomes the achievable covariance in place (one N × nx × nx buffer, not two).
         let mut t = Trajectory {
             states: vec![0.0; n * nx],
             state_std: vec![0.0; n * nx],
             achievable_std: vec![0.0; n * nx],
-            achievable_cov: vec![0.0; n * nx * nx],
+            achievable_cov: std::mem::take(&mut spread.extra),
             outputs: vec![0.0; n * ny],
             output_std: vec![0.0; n * ny],
         };
@@ -577,15 +578,11 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             t.outputs[k * ny..(k + 1) * ny].copy_from_slice(est.y_smoothed(k));
             // The achievable covariance P^s_k + J_k C J_kᵀ.
             let ps = est.p_smoothed(k);
-            for (i, v) in sigma.iter_mut().enumerate() {
-                *v = ps[i]
-                    + if have_sens {
-                        spread.extra[k * nx * nx + i]
-                    } else {
-                        f64::NAN
-                    };
+            let cov_k = &mut t.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
+            for ((v, c), p) in sigma.iter_mut().zip(cov_k.iter_mut()).zip(ps) {
+                *c = p + if have_sens { *c } else { f64::NAN };
+                *v = *c;
             }
-            t.achievable_cov[k * nx * nx..(k + 1) * nx * nx].copy_from_slice(&sigma);
             for s in 0..nx {
                 t.state_std[k * nx + s] = ps[s * nx + s].max(0.0).sqrt();
                 t.achievable_std[k * nx + s] = sigma[s * nx + s].max(0.0).sqrt();
