@@ -236,6 +236,58 @@ mod tests {
     use telemark_models::QuaternionAttitude;
 
     #[test]
+    fn the_attitude_at_rest_is_found_from_gravity_and_the_field() {
+        // Independent reference: outputs made from a known attitude; the search must return a
+        // state with the same outputs (the attitude is unique: gravity and a dipping field are
+        // not parallel), far from any grid point.
+        let m = telemark_models::by_name("imu_9d").expect("compiled in");
+        let p: Vec<f64> = m.parameters().iter().map(|p| p.initial).collect();
+        let c: Vec<f64> = m.constants().iter().map(|c| c.default).collect();
+        let angles = [2.1, -0.37, -1.9];
+        let targets: Vec<(usize, f64)> = ["roll", "pitch", "yaw"]
+            .iter()
+            .zip(angles)
+            .map(|(n, a)| (m.outputs().iter().position(|o| o.name == *n).unwrap(), a))
+            .collect();
+        let x = states_with_outputs(m, &targets, &p, &c).expect("a state");
+        let mut g = vec![0.0; m.ny()];
+        let u = [0.0; 3];
+        m.g(
+            &Point {
+                x: &x,
+                u: &u,
+                p: &p,
+                c: &c,
+            },
+            &mut g,
+        );
+        // Only the sensors are "measured"; the angles are what is sought.
+        let mean: Vec<Option<f64>> = m
+            .outputs()
+            .iter()
+            .zip(&g)
+            .map(|(o, v)| (!["roll", "pitch", "yaw"].contains(&o.name)).then_some(*v))
+            .collect();
+        let scale: Vec<f64> = m.outputs().iter().map(|_| 0.05).collect();
+        let found = states_at_rest(m, &mean, &scale, &p, &c).expect("found");
+        let mut h = vec![0.0; m.ny()];
+        m.g(
+            &Point {
+                x: &found,
+                u: &u,
+                p: &p,
+                c: &c,
+            },
+            &mut h,
+        );
+        // An initial guess for Levenberg-Marquardt: the coordinate search ends within a few
+        // 1e-4 rad where the valley of the misfit runs diagonally; a grid point is 0.26 rad away.
+        for &(i, a) in &targets {
+            assert!(wrap_angle(h[i] - a).abs() < 1e-3, "{} vs {a}", h[i]);
+        }
+    }
+
+    #[test]
     fn a_quaternion_is_found_for_the_ramps_attitude() {
         let m = QuaternionAttitude;
         let p: Vec<f64> = m.parameters().iter().map(|p| p.initial).collect();

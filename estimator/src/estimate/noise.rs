@@ -730,9 +730,12 @@ pub(super) fn layout<M: Model + ?Sized>(
 }
 
 /// The noise parameters of a `#[observed(disturbed)]` output: one per noise class (merged classes
-/// share it). At rest the guess is the readings' white noise; elsewhere the model's error is not
-/// white, so the guess is the readings' own spread there (the output barely counts in the fit
-/// with the noise fixed), which [`super::run`] then replaces by the innovations' moments.
+/// share it). At rest the model predicts a constant reading, so the guess is the readings'
+/// spread about their mean in each rest (a real sensor's slow wander included, which the
+/// white noise of short windows misses: 0.7 against 0.23 µT for BROAD's magnetometer); elsewhere
+/// the model's error is not white, so the guess is the readings' own spread there (the output
+/// barely counts in the fit with the noise fixed), which [`super::run`] then replaces by the
+/// innovations' moments.
 fn disturbed_output_noise(
     result: &mut NoiseLayout,
     (i, out): (usize, &Variable),
@@ -756,7 +759,7 @@ fn disturbed_output_noise(
             continue;
         }
         let guess = if rep == NoiseClass::Still {
-            white_noise_std(time, |k| z.get(k, i).unwrap_or(f64::NAN), take)
+            spread_at_rest(z, i, &|k| covered.contains(&result.class_of[k]))
         } else {
             let mean = values.iter().sum::<f64>() / values.len() as f64;
             let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
@@ -782,6 +785,30 @@ fn disturbed_output_noise(
             upper: guess * GUESS_RANGE.1,
         });
     }
+}
+
+/// The pooled standard deviation of output `i`'s readings about their mean in each run of
+/// consecutive samples `take` selects, `None` with fewer than two readings in every run.
+fn spread_at_rest(z: &Measurements, i: usize, take: &dyn Fn(usize) -> bool) -> Option<f64> {
+    let (mut sum_sq, mut dof) = (0.0, 0usize);
+    let mut run: Vec<f64> = Vec::new();
+    let mut close = |run: &mut Vec<f64>| {
+        if run.len() >= 2 {
+            let mean = run.iter().sum::<f64>() / run.len() as f64;
+            sum_sq += run.iter().map(|v| (v - mean).powi(2)).sum::<f64>();
+            dof += run.len() - 1;
+        }
+        run.clear();
+    };
+    for k in 0..z.len() {
+        match (take(k), z.get(k, i)) {
+            (true, Some(v)) => run.push(v),
+            (true, None) => {}
+            (false, _) => close(&mut run),
+        }
+    }
+    close(&mut run);
+    (dof > 0 && sum_sq > 0.0).then(|| (sum_sq / dof as f64).sqrt())
 }
 
 fn median(v: &[f64]) -> Option<f64> {
