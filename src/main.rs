@@ -604,6 +604,17 @@ fn run(cli: Cli) -> Result<()> {
                 s.inclination.rmse_deg,
                 normalised(&s.inclination)
             );
+            if let (Some(o), Some(t), Some(h)) = (
+                s.rest_heading_offset_deg,
+                s.total_without_offset_deg,
+                s.heading_without_offset_deg,
+            ) {
+                println!(
+                    "  at rest the heading differs from the truth's north by {o:.2}°; with that \
+                     constant turned out, total {t:.2}°, heading {h:.2}° (a diagnostic, not the \
+                     benchmark's figure)"
+                );
+            }
             telemark::formats::output::write_atomic(&out.join("score.json"), |w| {
                 serde_json::to_writer_pretty(&mut *w, &s).map_err(std::io::Error::other)?;
                 writeln!(w)

@@ -6,6 +6,12 @@
 //! inclination error `2 acos √(e_w² + e_z²)`; each is a root mean square in degrees. With the
 //! estimate's `orientation_std.csv` the same samples give RMS(error / reported σ): about 1 when
 //! the σ are honest.
+//!
+//! A diagnostic beside the benchmark's figures: the mean signed heading error over the samples
+//! at rest (movement = 0) with a truth. The benchmark's north is a convention of its optical
+//! frame; an estimate whose north is the calibrated field's differs from it by a constant there,
+//! which adds to every heading error. The scores with that constant turned out are given too,
+//! never in place of the benchmark's.
 
 use std::path::Path;
 
@@ -49,6 +55,23 @@ pub struct Score {
     pub total: Measure,
     pub heading: Measure,
     pub inclination: Measure,
+    /// Mean signed heading error at rest, degrees (`None` without a truth at rest).
+    pub rest_heading_offset_deg: Option<f64>,
+    /// Total and heading RMSE, degrees, with that offset turned out of the estimate.
+    pub total_without_offset_deg: Option<f64>,
+    pub heading_without_offset_deg: Option<f64>,
+}
+
+/// The signed rotation about the vertical of an error quaternion, rad.
+fn signed_heading(e: [f64; 4]) -> f64 {
+    let e = if e[0] < 0.0 { e.map(|v| -v) } else { e };
+    2.0 * (e[3] / e[0]).atan()
+}
+
+/// A rotation by `angle` about the global vertical.
+fn about_vertical(angle: f64) -> [f64; 4] {
+    let (s, c) = (angle / 2.0).sin_cos();
+    [c, 0.0, 0.0, s]
 }
 
 /// Hamilton product, scalar first.
@@ -147,17 +170,39 @@ pub fn score(recording: &Path, out: &Path, frame: TruthFrame) -> Result<Score> {
     } else {
         None
     };
-    let (mut sq, mut sq_norm, mut n) = ([0.0; 3], [0.0; 3], 0usize);
-    for k in 0..truth[0].len() {
-        let t = [truth[0][k], truth[1][k], truth[2][k], truth[3][k]];
-        if truth[4][k] != 1.0 || t.iter().any(|v| !v.is_finite()) {
-            continue;
-        }
+    let estimate_at = |k: usize| {
         let q = [est[0][k], est[1][k], est[2][k], est[3][k]];
-        let q = match frame {
+        match frame {
             TruthFrame::Enu => enu_of_ned(q),
             TruthFrame::Ned => q,
-        };
+        }
+    };
+    let truth_at = |k: usize| {
+        let t = [truth[0][k], truth[1][k], truth[2][k], truth[3][k]];
+        t.iter().all(|v| v.is_finite()).then_some(t)
+    };
+    // The constant heading offset at rest.
+    let at_rest: Vec<f64> = (0..truth[0].len())
+        .filter(|&k| truth[4][k] == 0.0)
+        .filter_map(|k| {
+            let t = normalised(truth_at(k)?);
+            let e = mul(normalised(estimate_at(k)), [t[0], -t[1], -t[2], -t[3]]);
+            Some(signed_heading(e))
+        })
+        .collect();
+    let offset = (!at_rest.is_empty()).then(|| at_rest.iter().sum::<f64>() / at_rest.len() as f64);
+    let (mut sq, mut sq_norm, mut sq_turned, mut n) = ([0.0; 3], [0.0; 3], [0.0; 2], 0usize);
+    for k in 0..truth[0].len() {
+        let Some(t) = truth_at(k) else { continue };
+        if truth[4][k] != 1.0 {
+            continue;
+        }
+        let q = estimate_at(k);
+        if let Some(d) = offset {
+            let e = errors(mul(about_vertical(-d), q), t);
+            sq_turned[0] += e[0] * e[0];
+            sq_turned[1] += e[1] * e[1];
+        }
         let e = errors(q, t);
         for m in 0..3 {
             sq[m] += e[m] * e[m];
@@ -177,11 +222,15 @@ pub fn score(recording: &Path, out: &Path, frame: TruthFrame) -> Result<Score> {
         rmse_deg: (sq[m] / n as f64).sqrt().to_degrees(),
         rms_normalised: std.as_ref().map(|_| (sq_norm[m] / n as f64).sqrt()),
     };
+    let turned = |m: usize| offset.map(|_| (sq_turned[m] / n as f64).sqrt().to_degrees());
     Ok(Score {
         samples: n,
         total: measure(0),
         heading: measure(1),
         inclination: measure(2),
+        rest_heading_offset_deg: offset.map(f64::to_degrees),
+        total_without_offset_deg: turned(0),
+        heading_without_offset_deg: turned(1),
     })
 }
 
@@ -209,6 +258,18 @@ mod tests {
         // The sign of a quaternion does not matter.
         let [total, ..] = errors(about_up.map(|v| -v), truth);
         assert!((total - turn).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_constant_heading_offset_is_measured_at_rest() {
+        let truth = normalised([0.8, 0.1, -0.3, 0.5]);
+        let d = 3f64.to_radians();
+        let e = mul(
+            mul(about_vertical(d), truth),
+            [truth[0], -truth[1], -truth[2], -truth[3]],
+        );
+        assert!((signed_heading(e) - d).abs() < 1e-12);
+        assert!((signed_heading(e.map(|v| -v)) - d).abs() < 1e-12);
     }
 
     #[test]

@@ -37,7 +37,7 @@ pub(super) fn draw<'b: 'c, 'c>(
 mod tests {
     use super::super::fixtures::{Synthetic, has_text};
     use super::super::render_report;
-    use super::super::style::TITLE_MAG;
+    use super::super::style::{TITLE_MAG, lettered};
     use super::*;
 
     /// The fill of a shaded span as the SVG backend writes it.
@@ -52,7 +52,7 @@ mod tests {
         let s = Synthetic::new(2000);
         let end = s.time[s.time.len() - 1];
         let clean = render_report(&s.data(true)).unwrap();
-        assert!(has_text(&clean, TITLE_MAG));
+        assert!(has_text(&clean, &lettered('b', TITLE_MAG)));
         assert!(!has_text(&clean, LEGEND_DISTURBED));
         assert_eq!(shaded(&clean), 0);
 

@@ -1,0 +1,67 @@
+//! A real recording with optical truth (BROAD, Laidig et al. 2021, CC-BY-4.0; see
+//! `data/broad/README.md`): `telemark estimate` without a hill and `telemark score` as a user
+//! runs them, on the slow-rotation trial (the other two trials are measured in README; each
+//! takes about a minute).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn telemark(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_telemark"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/broad/02_undisturbed_slow_rotation_B.csv.gz");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = dir.path().join("est");
+    let run = telemark(&["estimate", s(&trial), "--out", s(&out)]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for f in [
+        "attitude.csv",
+        "orientation_std.csv",
+        "params.json",
+        "report.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} written");
+    }
+    let attitude = std::fs::read_to_string(out.join("attitude.csv")).expect("attitude.csv");
+    let header = attitude.lines().next().expect("header");
+    assert!(header.ends_with(",q_w,q_x,q_y,q_z"), "{header}");
+    // One row per recorded sample (53 240, none missing).
+    assert_eq!(attitude.lines().count(), 53_240 + 1);
+
+    let scored = telemark(&["score", s(&trial), s(&out)]);
+    assert!(
+        scored.status.success(),
+        "{}",
+        String::from_utf8_lossy(&scored.stderr)
+    );
+    let score: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("score.json")).expect("score"))
+            .expect("json");
+    let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
+    assert_eq!(score["samples"], 32_280);
+    // Measured 0.87° / 0.65° / 0.58° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
+    // A regression bar: an attitude that lost the magnetometer's heading or the gyro scale
+    // factors is several degrees off.
+    assert!(rmse("total") < 1.0, "total {}", rmse("total"));
+    assert!(rmse("heading") < 0.8, "heading {}", rmse("heading"));
+    assert!(
+        rmse("inclination") < 0.7,
+        "inclination {}",
+        rmse("inclination")
+    );
+}
