@@ -708,13 +708,24 @@ fn params_json(
         })
         .collect();
     parameters.extend(noise_parameters(r));
+    params_with(r, (opts.cost, opts.sensitivities), parameters, log)
+}
+
+/// `params.json` of an estimate with these parameters and log (the robust fit's lists, the
+/// noise used and the provenance left to fill).
+pub(crate) fn params_with(
+    r: &MlEstimate,
+    (cost, sensitivities): (CostMode, Sensitivities),
+    parameters: Vec<Parameter>,
+    log: Vec<String>,
+) -> Params {
     Params {
         parameters,
         converged: r.converged,
         iterations: r.iterations,
         cost: r.cost,
-        cost_mode: opts.cost.name().to_owned(),
-        sensitivities: sensitivities_name(opts.sensitivities).to_owned(),
+        cost_mode: cost.name().to_owned(),
+        sensitivities: sensitivities_name(sensitivities).to_owned(),
         noise_mode: r.noise_layout.mode.name().to_owned(),
         consistency: consistency_report(r),
         noise_used: Vec::new(),

@@ -24,9 +24,7 @@ use telemark_estimator::rest::{RestSettings, rest_windows};
 use telemark_models::Model;
 
 use super::estimate::report_inputs::{noise_report, noise_sigma};
-use super::estimate::{
-    consistency_report, disturbance_spans, noise_parameters, robustness_reports,
-};
+use super::estimate::{disturbance_spans, noise_parameters, params_with, robustness_reports};
 use crate::formats::output::{
     AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
@@ -221,27 +219,7 @@ fn params_of(
             r.unexplained.as_deref().unwrap_or("see the warnings above")
         )
     });
-    Params {
-        parameters,
-        converged: r.converged,
-        iterations: r.iterations,
-        cost: r.cost,
-        cost_mode: opts.cost.name().to_owned(),
-        sensitivities: match opts.sensitivities {
-            Sensitivities::Analytic => "analytic",
-            Sensitivities::FdForward { .. } => "fd-forward",
-            Sensitivities::FdCentral { .. } => "fd-central",
-        }
-        .to_owned(),
-        noise_mode: r.noise_layout.mode.name().to_owned(),
-        consistency: consistency_report(r),
-        noise_used: Vec::new(),
-        bridged: Vec::new(),
-        magnetic_disturbances: Vec::new(),
-        starts: Vec::new(),
-        log,
-        provenance: None,
-    }
+    params_with(r, (opts.cost, opts.sensitivities), parameters, log)
 }
 
 /// The achievable σ of the rotation error about the vertical (heading), about the horizontal
