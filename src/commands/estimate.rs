@@ -24,6 +24,10 @@ use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
 use crate::formats::recording::{Recording, Units, check_mag_norm, parse_recording_with_gaps};
 use crate::formats::shown;
 
+mod params;
+pub(crate) mod report_inputs;
+pub(crate) use params::{disturbance_spans, noise_parameters, params_with, robustness_reports};
+use params::{noise_columns, noise_unit, other_parameters, params_json, the_twelve};
 mod sources;
 mod words;
 
@@ -472,43 +476,16 @@ fn estimate_jump(
     check_mag_norm(rec, opts.units.mag, norm)?;
 
     let input = channels(rec);
+    let angles = super::orientation::check_model(model, &input, recording)?;
     let est_phases = est::Phases::from(phases);
     let geometry = HillGeometry {
         gamma: opts.hill.inrun_angle_deg.to_radians(),
         alpha: opts.hill.takeoff_angle_deg.to_radians(),
     };
-    // The reference field, for a model that has it as constants.
-    let constants: Vec<(&str, f64)> = [
-        ("mag_ref_x", field[0]),
-        ("mag_ref_y", field[1]),
-        ("mag_ref_z", field[2]),
-    ]
-    .into_iter()
-    .filter(|(name, _)| model.constants().iter().any(|c| c.name == *name))
-    .collect();
-    let settings = Settings {
-        mode: opts.cost,
-        sensitivities: opts.sensitivities,
-        bounds: opts
-            .bounds
-            .iter()
-            .map(|(n, lo, hi)| {
-                let (name, k) = theta_name(n);
-                (name, lo * k, hi * k)
-            })
-            .collect(),
-        noise: opts.noise.clone(),
-        max_gap: opts.max_gap,
-        ..Settings::default()
-    };
-    let mut settings = settings;
-    if let Some(m) = opts.max_iterations {
-        settings.lm.max_iterations = m;
-    }
+    let constants = reference_constants(model, field);
+    let settings = jump_settings(opts);
     let r = est::estimate(model, &input, &est_phases, &geometry, &constants, &settings)
         .with_context(|| format!("{}: the estimation failed", recording.display()))?;
-
-    let angles = super::orientation::check_model(model, &input, recording)?;
     check_singularity(recording, &r, angles[1], model.name())?;
     let (values, std, rel_std) = the_twelve(model, &r, angles)?;
     let status = if r.converged {
@@ -516,26 +493,7 @@ fn estimate_jump(
     } else {
         Status::NotConverged
     };
-    let told_no_static = !warnings.is_empty(); // the phases' only warning: no static window
-    for w in &r.warnings {
-        // The estimator says the same about a missing static window in its own words, and its
-        // `not converged: <status>` is the verdict below, in words.
-        let repeat = told_no_static && w.starts_with("no sample in a static window")
-            || w.starts_with("not converged: ");
-        if !repeat && !warnings.contains(w) {
-            warnings.push(w.clone());
-        }
-    }
-    let verdict = verdict(
-        r.status,
-        r.converged,
-        r.unexplained.as_deref(),
-        r.iterations,
-        r.evaluations,
-    );
-    if !r.converged {
-        warnings.push(verdict.clone());
-    }
+    let verdict = merge_warnings(&mut warnings, &r);
     let mut params = params_json(&r, opts, &values, &std, &rel_std, &warnings, verdict);
     params.parameters.extend(other_parameters(&r));
     let noise = noise_columns(&r);
@@ -553,27 +511,13 @@ fn estimate_jump(
 
     robustness_reports(model, &r, &mut params);
 
-    // One row per recorded sample: the samples inserted to bridge a gap stay internal.
-    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
-    let mut attitude_deg = Vec::with_capacity(recorded.len());
-    let mut attitude_std_deg = Vec::with_capacity(recorded.len());
-    for &k in &recorded {
-        let y = r.output(k);
-        attitude_deg.push([
-            wrap_deg(y[angles[0]].to_degrees()),
-            y[angles[1]].to_degrees(),
-            wrap_deg(y[angles[2]].to_degrees()),
-        ]);
-        attitude_std_deg.push(angles.map(|i| r.output_std[k * r.ny + i].to_degrees()));
-    }
-    let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
-    let rows: Vec<AttitudeRow> = (0..recorded.len())
-        .map(|j| AttitudeRow {
-            time_s: time[j],
-            angles_deg: attitude_deg[j],
-            std_deg: attitude_std_deg[j],
-        })
-        .collect();
+    let Attitude {
+        recorded,
+        time,
+        attitude_deg,
+        attitude_std_deg,
+        rows,
+    } = attitude_of(&r, angles);
 
     // Build the report before writing anything, so a failure there leaves no partial set.
     let report = report_inputs::Inputs {
@@ -629,280 +573,109 @@ fn estimate_jump(
     })
 }
 
-/// The 12 of [`PARAMETERS`] in their units, with their σ and relative σ. A model whose
-/// states are not the Euler angles (a quaternion) gives the initial attitude as its angle
-/// outputs at the first sample, with their achievable σ (which is the Cramér-Rao σ there, the
-/// smoother's own covariance of the initial state being part of it).
-#[allow(clippy::type_complexity)]
-fn the_twelve(
-    model: &dyn Model,
-    r: &MlEstimate,
-    angles: [usize; 3],
-) -> Result<([f64; 12], [Option<f64>; 12], [Option<f64>; 12])> {
-    let mut values = [0.0; 12];
-    let mut std = [None; 12];
-    let mut rel_std = [None; 12];
-    for (i, (name, _)) in PARAMETERS.iter().enumerate() {
-        let (theta, k) = theta_name(name);
-        match r.names.iter().position(|n| *n == theta) {
-            Some(j) => {
-                values[i] = r.theta[j] / k;
-                std[i] = r.sigma[j].map(|s| s / k);
-                rel_std[i] = r.relative_sigma[j];
-            }
-            None if i < 3 => {
-                let (value, sigma) = (r.output(0)[angles[i]], r.output_std[angles[i]]);
-                values[i] = value / k;
-                std[i] = sigma.is_finite().then_some(sigma / k);
-                rel_std[i] = std[i].map(|s| s / values[i].abs());
-            }
-            None => bail!(
-                "the model `{}` has no parameter `{theta}`: a jump's outputs need the sensor \
-                 errors of ski_euler",
-                model.name()
-            ),
+/// The reference field as constants, for a model that has them (`mag_ref_x`, …).
+fn reference_constants(model: &dyn Model, field: [f64; 3]) -> Vec<(&'static str, f64)> {
+    [
+        ("mag_ref_x", field[0]),
+        ("mag_ref_y", field[1]),
+        ("mag_ref_z", field[2]),
+    ]
+    .into_iter()
+    .filter(|(name, _)| model.constants().iter().any(|c| c.name == *name))
+    .collect()
+}
+
+/// The estimator's settings of a jump from the command's options (bounds in θ's units).
+fn jump_settings(opts: &EstimateOptions) -> Settings {
+    let mut settings = Settings {
+        mode: opts.cost,
+        sensitivities: opts.sensitivities,
+        bounds: opts
+            .bounds
+            .iter()
+            .map(|(n, lo, hi)| {
+                let (name, k) = theta_name(n);
+                (name, lo * k, hi * k)
+            })
+            .collect(),
+        noise: opts.noise.clone(),
+        max_gap: opts.max_gap,
+        ..Settings::default()
+    };
+    if let Some(m) = opts.max_iterations {
+        settings.lm.max_iterations = m;
+    }
+    settings
+}
+
+/// Adds the estimator's warnings to the phases' (without repeating what those, or the verdict,
+/// say) and returns the verdict in words, also a warning when the fit did not converge.
+fn merge_warnings(warnings: &mut Vec<String>, r: &MlEstimate) -> String {
+    let told_no_static = !warnings.is_empty(); // the phases' only warning: no static window
+    for w in &r.warnings {
+        // The estimator says the same about a missing static window in its own words, and its
+        // `not converged: <status>` is the verdict below, in words.
+        let repeat = told_no_static && w.starts_with("no sample in a static window")
+            || w.starts_with("not converged: ");
+        if !repeat && !warnings.contains(w) {
+            warnings.push(w.clone());
         }
     }
-    Ok((values, std, rel_std))
-}
-
-/// The model's parameters beyond the 12 of [`PARAMETERS`] (an accelerometer's biases, gyro
-/// scale factors), as `params.json` lists them after the noise.
-fn other_parameters(r: &MlEstimate) -> Vec<Parameter> {
-    let known: Vec<String> = PARAMETERS.iter().map(|(n, _)| theta_name(n).0).collect();
-    (r.nx..r.noise_layout.first)
-        .filter(|&i| !known.contains(&r.names[i]))
-        .map(|i| Parameter {
-            name: r.names[i].clone(),
-            unit: r.units[i].to_owned(),
-            value: r.theta[i],
-            std: r.sigma[i],
-            rel_std: r.relative_sigma[i],
-        })
-        .collect()
-}
-
-/// `params.json` of an estimate: the 12 parameters in their `params.json` units, the estimated
-/// noise, the consistency check and the log.
-fn params_json(
-    r: &MlEstimate,
-    opts: &EstimateOptions,
-    values: &[f64; 12],
-    std: &[Option<f64>; 12],
-    rel_std: &[Option<f64>; 12],
-    warnings: &[String],
-    verdict: String,
-) -> Params {
-    let mut log = warnings.to_vec();
-    log.extend(r.log.iter().map(|l| log_line(&r.names, l)));
-    log.push(verdict);
-    let mut parameters: Vec<Parameter> = PARAMETERS
-        .iter()
-        .enumerate()
-        .map(|(i, (name, unit))| Parameter {
-            name: (*name).to_owned(),
-            unit: (*unit).to_owned(),
-            value: values[i],
-            std: std[i],
-            rel_std: rel_std[i],
-        })
-        .collect();
-    parameters.extend(noise_parameters(r));
-    params_with(r, (opts.cost, opts.sensitivities), parameters, log)
-}
-
-/// `params.json` of an estimate with these parameters and log (the robust fit's lists, the
-/// noise used and the provenance left to fill).
-pub(crate) fn params_with(
-    r: &MlEstimate,
-    (cost, sensitivities): (CostMode, Sensitivities),
-    parameters: Vec<Parameter>,
-    log: Vec<String>,
-) -> Params {
-    Params {
-        parameters,
-        converged: r.converged,
-        iterations: r.iterations,
-        cost: r.cost,
-        cost_mode: cost.name().to_owned(),
-        sensitivities: sensitivities_name(sensitivities).to_owned(),
-        noise_mode: r.noise_layout.mode.name().to_owned(),
-        consistency: consistency_report(r),
-        noise_used: Vec::new(),
-        bridged: Vec::new(),
-        magnetic_disturbances: Vec::new(),
-        starts: Vec::new(),
-        log,
-        provenance: None,
+    let verdict = verdict(
+        r.status,
+        r.converged,
+        r.unexplained.as_deref(),
+        r.iterations,
+        r.evaluations,
+    );
+    if !r.converged {
+        warnings.push(verdict.clone());
     }
+    verdict
 }
 
-/// What `params.json` lists of the robust fit: the bridged stretches, the magnetic
-/// disturbances left out and the starts tried.
-pub(crate) fn robustness_reports(model: &dyn Model, r: &MlEstimate, params: &mut Params) {
-    params.bridged = bridged_report(model, r);
-    params.magnetic_disturbances = r
-        .disturbances
-        .iter()
-        .map(|d| DisturbanceReport {
-            from_s: d.start,
-            to_s: d.end,
-            samples: d.samples,
-            peak_nis: d.peak,
-        })
-        .collect();
-    params.starts = r
-        .starts
-        .iter()
-        .map(|s| StartReport {
-            start: s.label.clone(),
-            cost: s.cost,
-            iterations: s.iterations,
-            explained: s.unexplained.is_none(),
-            kept: s.kept,
-        })
-        .collect();
+/// The attitude of the recorded samples (those inserted to bridge a gap stay internal), in
+/// degrees, from the model's angle outputs `angles` with their achievable σ.
+struct Attitude {
+    recorded: Vec<usize>,
+    time: Vec<f64>,
+    attitude_deg: Vec<[f64; 3]>,
+    attitude_std_deg: Vec<[f64; 3]>,
+    rows: Vec<AttitudeRow>,
 }
 
-/// The magnetic disturbances as the report shades them: each stretch covers its readings'
-/// sampling intervals, so that a single flagged sample is still visible.
-pub(crate) fn disturbance_spans(r: &MlEstimate) -> Vec<[f64; 2]> {
-    let half_step = |a: usize, b: usize| 0.5 * (r.time[b] - r.time[a]);
-    let last = r.time.len() - 1;
-    r.disturbances
+fn attitude_of(r: &MlEstimate, angles: [usize; 3]) -> Attitude {
+    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
+    let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
+    let attitude_deg: Vec<[f64; 3]> = recorded
         .iter()
-        .map(|d| {
+        .map(|&k| {
+            let y = r.output(k);
             [
-                d.start - half_step(d.first.saturating_sub(1), d.first),
-                d.end + half_step(d.last, (d.last + 1).min(last)),
+                wrap_deg(y[angles[0]].to_degrees()),
+                y[angles[1]].to_degrees(),
+                wrap_deg(y[angles[2]].to_degrees()),
             ]
         })
-        .collect()
-}
-
-/// The estimated noise σ as `params.json` lists them (angles in degrees, as everywhere in the
-/// outputs).
-pub(crate) fn noise_parameters(r: &MlEstimate) -> Vec<Parameter> {
-    r.noise()
+        .collect();
+    let attitude_std_deg: Vec<[f64; 3]> = recorded
         .iter()
-        .map(|n| {
-            let k = if n.parameter.unit == "rad" {
-                180.0 / std::f64::consts::PI
-            } else {
-                1.0
-            };
-            Parameter {
-                name: n.parameter.name.clone(),
-                unit: if k == 1.0 { n.parameter.unit } else { "deg" }.to_owned(),
-                value: n.sigma * k,
-                std: n.std.map(|s| s * k),
-                rel_std: n.rel_std,
-            }
+        .map(|&k| angles.map(|i| r.output_std[k * r.ny + i].to_degrees()))
+        .collect();
+    let rows = (0..recorded.len())
+        .map(|j| AttitudeRow {
+            time_s: time[j],
+            angles_deg: attitude_deg[j],
+            std_deg: attitude_std_deg[j],
         })
-        .collect()
-}
-
-/// `params.json`'s consistency check of an estimate.
-pub(crate) fn consistency_report(r: &MlEstimate) -> ConsistencyReport {
-    let class_report = |c: &ClassConsistency| ClassReport {
-        class: c.class.name().to_owned(),
-        samples: c.samples,
-        degrees_of_freedom: c.dof,
-        mean: c.mean(),
-        lower: c.lower / c.dof as f64,
-        upper: c.upper / c.dof as f64,
-        within: c.within(),
-    };
-    ConsistencyReport {
-        band: est::BAND_PROBABILITY,
-        classes: r.consistency.classes.iter().map(class_report).collect(),
-        pseudo_attitude: r.consistency.pseudo.as_ref().map(class_report),
-        within: r.consistency.all_within(),
+        .collect();
+    Attitude {
+        recorded,
+        time,
+        attitude_deg,
+        attitude_std_deg,
+        rows,
     }
-}
-
-/// `params.json`'s `bridged`: a gap once with all its inputs, saturated readings per axis,
-/// each with the largest achievable attitude σ inside.
-fn bridged_report(model: &dyn Model, r: &MlEstimate) -> Vec<BridgedReport> {
-    let mut out: Vec<(usize, usize, BridgedReport)> = Vec::new();
-    for run in &r.bridged {
-        let input = model.inputs()[run.input].name.to_owned();
-        if let Some((_, _, b)) = out
-            .iter_mut()
-            .find(|(f, t, b)| (*f, *t) == (run.from, run.to) && b.kind == run.kind.name())
-        {
-            b.inputs.push(input);
-            continue;
-        }
-        let inside = (run.from + 1..run.to)
-            .flat_map(|k| r.achievable_std[k * r.nx..k * r.nx + 3].iter().copied())
-            .fold(0.0, f64::max);
-        out.push((
-            run.from,
-            run.to,
-            BridgedReport {
-                kind: run.kind.name().to_owned(),
-                inputs: vec![input],
-                from_s: run.start,
-                to_s: run.end,
-                samples: run.unknown(),
-                max_std_deg: inside.to_degrees(),
-            },
-        ));
-    }
-    out.into_iter().map(|(_, _, b)| b).collect()
-}
-
-/// The unit of a [`NOISE_COLUMNS`] column as `params.json` gives it.
-fn noise_unit(column: &str) -> &'static str {
-    if column.starts_with("gyro") {
-        "rad/s"
-    } else if column.starts_with("mag") {
-        "uT"
-    } else {
-        "deg"
-    }
-}
-
-/// The σ used for every column of [`NOISE_COLUMNS`] (ski_euler's gyro, magnetometer and
-/// pseudo attitude), with the Cramér-Rao σ where it was estimated.
-fn noise_columns(r: &MlEstimate) -> [NoiseValue; 8] {
-    let layout = &r.noise_layout;
-    let noise = layout.noise_at(&r.theta);
-    let nu = 3;
-    let classes = noise.input_std.len() / nu;
-    let estimated = |slot: Option<usize>| {
-        slot.and_then(|a| r.noise().into_iter().find(|n| n.index == layout.first + a))
-    };
-    let mut out = [NoiseValue::default(); 8];
-    for (column, name) in out.iter_mut().zip(NOISE_COLUMNS) {
-        let (value, slot, k) = if let Some(class) = name.strip_prefix("gyro_noise@") {
-            let c = est::NoiseClass::parse(class).map_or(0, |c| c.index().min(classes - 1));
-            let dir = layout.directions.input.get(c * nu).copied().flatten();
-            (noise.input_std[c * nu], dir, 1.0)
-        } else {
-            let i = match name {
-                "mag_x_noise" => 3,
-                "mag_y_noise" => 4,
-                "mag_z_noise" => 5,
-                _ => 0,
-            };
-            let dir = layout.directions.output.get(i).copied().flatten();
-            let k = if i == 0 {
-                180.0 / std::f64::consts::PI
-            } else {
-                1.0
-            };
-            (noise.output_std[i], dir, k)
-        };
-        let e = estimated(slot);
-        *column = NoiseValue {
-            value: Some(value * k),
-            std: e.as_ref().and_then(|e| e.std).map(|s| s * k),
-            rel_std: e.as_ref().and_then(|e| e.rel_std),
-        };
-    }
-    out
 }
 
 /// Writes a jump's output set into `out_dir`: the report first, under a temporary name (if
@@ -952,178 +725,4 @@ fn check_singularity(recording: &Path, r: &MlEstimate, pitch: usize, model: &str
         }
     }
     Ok(())
-}
-
-/// Everything `report.svg` shows, gathered from the estimate.
-pub(crate) mod report_inputs {
-    use super::*;
-    use crate::report::{Consistency, ConsistencyEntry, NoiseReport, NoiseSigma, Strip};
-    use telemark_estimator::estimate::NoiseMode;
-
-    pub(super) struct Inputs<'a> {
-        pub model: &'a dyn Model,
-        pub recording: &'a Recording,
-        pub phases: &'a Phases,
-        pub input: &'a est::Recording,
-        pub est_phases: &'a est::Phases,
-        pub geometry: &'a HillGeometry,
-        pub estimate: &'a MlEstimate,
-        /// The estimate's samples that were recorded, in order: the recording's samples.
-        pub recorded: &'a [usize],
-        /// Per recorded sample.
-        pub attitude_deg: &'a [[f64; 3]],
-        pub attitude_std_deg: &'a [[f64; 3]],
-        pub initial_attitude_std_deg: Vec<(String, Option<f64>)>,
-        pub parameters: Vec<(String, Option<f64>)>,
-        pub noise: NoiseReport,
-        pub title: String,
-    }
-
-    /// The report's noise row: the estimated noise parameters as `params.json` has them, or
-    /// the σ used and why they are fixed; and the consistency check.
-    pub(super) fn noise(r: &MlEstimate, params: &Params, opts: &EstimateOptions) -> NoiseReport {
-        let sigma = noise_sigma;
-        let estimated = r.noise();
-        let (fixed, sigmas) = if estimated.is_empty() {
-            let why = match (r.noise_layout.mode, opts.noise.mode) {
-                (NoiseMode::Paper, _) => "by --noise paper: the paper's values".to_owned(),
-                (_, NoiseMode::Fixed) => "by --noise fixed: the values given".to_owned(),
-                _ if opts.cost != CostMode::Pem => format!(
-                    "at their initial guess: the {} cost cannot estimate the noise",
-                    opts.cost.name()
-                ),
-                _ => "at their initial guess".to_owned(),
-            };
-            let used = params.noise_used.iter().map(|p| sigma(p, false));
-            (Some(why), used.collect())
-        } else {
-            // After the 12 parameters, `params.json` has the noise parameters in this order.
-            let rows = params.parameters[PARAMETERS.len()..].iter().zip(&estimated);
-            (None, rows.map(|(p, n)| sigma(p, n.at_bound)).collect())
-        };
-        noise_report(fixed, sigmas, &params.consistency)
-    }
-
-    /// One row of the report's noise table, from its `params.json` entry.
-    pub(crate) fn noise_sigma(p: &Parameter, at_bound: bool) -> NoiseSigma {
-        NoiseSigma {
-            name: p.name.clone(),
-            unit: match p.unit.as_str() {
-                "uT" => "µT",
-                "deg" => "°",
-                other => other,
-            }
-            .to_owned(),
-            value: p.value,
-            std: p.std,
-            at_bound,
-        }
-    }
-
-    /// The report's noise row from its σ and `params.json`'s consistency check.
-    pub(crate) fn noise_report(
-        fixed: Option<String>,
-        sigmas: Vec<NoiseSigma>,
-        check: &ConsistencyReport,
-    ) -> NoiseReport {
-        let entry = |c: &ClassReport, label: &str| ConsistencyEntry {
-            label: label.to_owned(),
-            mean: c.mean,
-            lower: c.lower,
-            upper: c.upper,
-            degrees_of_freedom: c.degrees_of_freedom,
-        };
-        NoiseReport {
-            fixed,
-            sigmas,
-            consistency: Consistency {
-                band: check.band,
-                classes: check.classes.iter().map(|c| entry(c, &c.class)).collect(),
-                pseudo: check
-                    .pseudo_attitude
-                    .as_ref()
-                    .map(|c| entry(c, "pseudo attitude")),
-            },
-        }
-    }
-
-    /// Writes `report.svg` with `crate::report`.
-    pub(super) fn write(path: &Path, i: &Inputs) -> Result<()> {
-        let r = i.estimate;
-        let n = i.recorded.len();
-        let time: Vec<f64> = i.recorded.iter().map(|&k| r.time[k]).collect();
-        let z = est::build_measurements(i.model, i.input, i.est_phases, i.geometry)?;
-        let output = |name: &str| i.model.outputs().iter().position(|o| o.name == name);
-        let angles = ["roll", "pitch", "yaw"].map(output);
-        let pseudo_deg: Vec<[f64; 3]> = (0..n)
-            .map(|k| {
-                angles.map(|s| {
-                    s.and_then(|s| z.get(k, s))
-                        .map_or(f64::NAN, f64::to_degrees)
-                })
-            })
-            .collect();
-        // The magnetometer as the model predicts it at the smoothed states.
-        let mag = ["mag_x", "mag_y", "mag_z"].map(output);
-        let mag_estimated: Vec<[f64; 3]> = i
-            .recorded
-            .iter()
-            .map(|&k| mag.map(|m| m.map_or(f64::NAN, |m| r.output(k)[m])))
-            .collect();
-        let bias = ["gyro_bias_x", "gyro_bias_y", "gyro_bias_z"].map(|b| {
-            r.names
-                .iter()
-                .position(|n| n == b)
-                .map_or(0.0, |j| r.theta[j])
-        });
-        let gyro_corrected: Vec<[f64; 3]> = i
-            .recording
-            .gyro
-            .iter()
-            .map(|w| [w[0] - bias[0], w[1] - bias[1], w[2] - bias[2]])
-            .collect();
-        let ph = i.phases;
-        let phase_marks = [
-            ("in-run", ph.inrun_start),
-            ("transition", ph.transition_start),
-            ("table", ph.table_start),
-            ("take-off", ph.takeoff),
-        ];
-        // Simulated data: `<id>.truth.csv` beside `<id>.csv` (for a jump of a session, the
-        // rows of its samples).
-        let truth_path = truth_path(&i.recording.path);
-        let truth: Option<Vec<[f64; 3]>> = if truth_path.is_file() {
-            let t = crate::formats::truth::load_truth_attitude(&truth_path)?;
-            crate::formats::truth::attitude_at(&t, &time)
-        } else {
-            None
-        };
-        let class_of: Vec<usize> = i
-            .recorded
-            .iter()
-            .map(|&k| r.noise_layout.class_of[k].index())
-            .collect();
-        let classes = est::NoiseClass::ALL.map(|c| c.name().to_owned()).to_vec();
-        let noise_classes = Strip::from_samples("noise class", classes, &time, &class_of);
-        let disturbed = disturbance_spans(r);
-        let data = crate::report::ReportData {
-            title: i.title.clone(),
-            time: &time,
-            attitude_deg: i.attitude_deg,
-            attitude_std_deg: i.attitude_std_deg,
-            pseudo_deg: &pseudo_deg,
-            phase_marks: &phase_marks,
-            static_windows: &ph.static_windows,
-            magnetic_disturbances: &disturbed,
-            mag_measured: &i.recording.mag,
-            mag_estimated: &mag_estimated,
-            gyro_corrected: &gyro_corrected,
-            initial_attitude_std_deg: &i.initial_attitude_std_deg,
-            parameters: &i.parameters,
-            truth_deg: truth.as_deref(),
-            strips: &[noise_classes],
-            noise: Some(&i.noise),
-        };
-        crate::report::write_report(path, &data)
-    }
 }

@@ -15,7 +15,7 @@
 
 use std::convert::Infallible;
 
-use telemark_models::{Model, Point};
+use telemark_models::Model;
 
 use super::sensitivity::{
     Analytic, Context, Engine, FiniteDifference, ResidualKind, Snapshot, Visit, observed,
@@ -24,6 +24,8 @@ use super::{CostMode, EstimateError, NoiseClass, Sensitivities, Setup};
 use crate::lm::{Evaluation, Objective};
 use crate::smoother::linalg::cholesky;
 use crate::smoother::{Estimate, Smoother, SmootherError};
+
+mod diagnostics;
 
 /// `b ← L⁻¹ b` for the columns of the row-major matrix `b` of `cols` columns and its first
 /// `b.len() / cols ≤ m` rows (`L` is `m × m`; fewer rows solve for the leading part only, which
@@ -386,225 +388,6 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         }
     }
 
-    /// Per class (`class_of[k]` below `classes`): `(Σ_k ν_kᵀ S_k⁻¹ ν_k, Σ_k m_k)` at θ over the
-    /// outputs in `outputs` (a bit set; the marginal of their rows of `ν_k` and `S_k`). Each
-    /// term is χ² with `m_k` degrees of freedom when the model, the noise and θ explain the
-    /// data, so the sum is about its degrees of freedom, and far above where they do not.
-    pub fn normalised_innovations(
-        &mut self,
-        theta: &[f64],
-        outputs: u64,
-        class_of: &[usize],
-        classes: usize,
-    ) -> Result<Vec<(f64, usize)>, EstimateError> {
-        let ny = self.ctx.ny();
-        let est = self.run_at(theta)?;
-        let mut sums = vec![(0.0, 0usize); classes];
-        let mut chol = vec![0.0; ny * ny];
-        let mut white = vec![0.0; ny];
-        let mut rows = Vec::with_capacity(ny);
-        for k in 0..est.len() {
-            let mask = est.observed(k);
-            let m = mask.count_ones() as usize;
-            rows.clear();
-            rows.extend(
-                observed(mask)
-                    .enumerate()
-                    .filter(|&(_, i)| outputs >> i & 1 == 1)
-                    .map(|(r, _)| r),
-            );
-            let q = rows.len();
-            if q == 0 {
-                continue;
-            }
-            let (s, nu) = (est.innovation_cov(k), est.innovation(k));
-            let l = &mut chol[..q * q];
-            for (a, &ra) in rows.iter().enumerate() {
-                for (b, &rb) in rows.iter().enumerate() {
-                    l[a * q + b] = s[ra * m + rb];
-                }
-            }
-            let entry = &mut sums[class_of[k]];
-            if cholesky(l, q).is_none() {
-                entry.0 = f64::INFINITY;
-                continue;
-            }
-            let w = &mut white[..q];
-            for (a, &ra) in rows.iter().enumerate() {
-                w[a] = nu[ra];
-            }
-            solve_lower(l, q, w, 1);
-            entry.0 += w.iter().map(|v| v * v).sum::<f64>();
-            entry.1 += q;
-        }
-        Ok(sums)
-    }
-
-    /// Per sample, `(ν_kᵀ S_k⁻¹ ν_k, m_k)` of the readings in `z` of `outputs` (a bit set)
-    /// against the filter's prediction at θ, `S_k = H P_{k|k−1} Hᵀ + R`, also where this
-    /// objective's setup leaves them out; `None` where `z` has none of them.
-    pub fn prediction_nis(
-        &mut self,
-        theta: &[f64],
-        z: &crate::smoother::Measurements,
-        outputs: u64,
-    ) -> Result<Vec<Option<(f64, usize)>>, EstimateError> {
-        let noise = self.ctx.noise_at(theta);
-        let (model, setup) = (self.ctx.model, self.ctx.setup);
-        let (nx, nu, ny) = (model.nx(), model.nu(), model.ny());
-        let np = model.np();
-        let est = self.run_at(theta)?;
-        let angles = est.angle_outputs();
-        let mut dgdx = vec![0.0; ny * nx];
-        let mut s = vec![0.0; ny * ny];
-        let mut w = vec![0.0; ny];
-        let mut hp = vec![0.0; ny * nx];
-        let mut out = Vec::with_capacity(est.len());
-        for k in 0..est.len() {
-            let rows: Vec<usize> = observed(z.mask(k) & outputs).collect();
-            let m = rows.len();
-            if m == 0 {
-                out.push(None);
-                continue;
-            }
-            let at = telemark_models::Point {
-                x: est.x_predicted(k),
-                u: &setup.inputs[k * nu..(k + 1) * nu],
-                p: &theta[nx..nx + np],
-                c: &setup.constants,
-            };
-            model.dgdx(&at, &mut dgdx);
-            let p = est.p_predicted(k);
-            let class = noise.class_of(k);
-            for (a, &i) in rows.iter().enumerate() {
-                let hi = &dgdx[i * nx..(i + 1) * nx];
-                for c in 0..nx {
-                    hp[a * nx + c] = (0..nx).map(|r| hi[r] * p[r * nx + c]).sum();
-                }
-            }
-            for (a, _) in rows.iter().enumerate() {
-                for (b, &j) in rows.iter().enumerate() {
-                    let hj = &dgdx[j * nx..(j + 1) * nx];
-                    s[a * m + b] = (0..nx).map(|c| hp[a * nx + c] * hj[c]).sum();
-                }
-                s[a * m + a] += noise.output_std[class * ny + rows[a]].powi(2);
-            }
-            let y = est.y_predicted(k);
-            for (a, &i) in rows.iter().enumerate() {
-                let r = z.values(k)[i] - y[i];
-                w[a] = if angles >> i & 1 == 1 {
-                    crate::smoother::wrap_angle(r)
-                } else {
-                    r
-                };
-            }
-            let l = &mut s[..m * m];
-            if cholesky(l, m).is_none() {
-                out.push(Some((f64::INFINITY, m)));
-                continue;
-            }
-            let w = &mut w[..m];
-            solve_lower(l, m, w, 1);
-            out.push(Some((w.iter().map(|v| v * v).sum(), m)));
-        }
-        Ok(out)
-    }
-
-    /// The variance of the measurement noise of `outputs` by moments of the innovations at θ:
-    /// `mean(ν_r² − (S_rr − R_rr))` over their observed rows (not positive where the
-    /// innovations are smaller than the state uncertainty alone predicts), `None` if they are
-    /// never observed; only in the noise `classes` given, if any.
-    pub fn measurement_variance_by_moments(
-        &mut self,
-        theta: &[f64],
-        outputs: &[usize],
-        classes: Option<&[NoiseClass]>,
-    ) -> Result<Option<f64>, EstimateError> {
-        let noise = self.ctx.noise_at(theta);
-        let ny = self.ctx.ny();
-        let class_of = self.ctx.setup.noise.class_of.clone();
-        let est = self.run_at(theta)?;
-        let (mut sum, mut count) = (0.0, 0usize);
-        for (k, class_k) in class_of.iter().enumerate().take(est.len()) {
-            if classes.is_some_and(|c| !c.contains(class_k)) {
-                continue;
-            }
-            let mask = est.observed(k);
-            let m = mask.count_ones() as usize;
-            let class = noise.class_of(k);
-            for (r, i) in observed(mask).enumerate() {
-                if outputs.contains(&i) {
-                    let nu = est.innovation(k)[r];
-                    let r_var = noise.output_std[class * ny + i].powi(2);
-                    sum += nu * nu - (est.innovation_cov(k)[r * m + r] - r_var);
-                    count += 1;
-                }
-            }
-        }
-        Ok((count > 0).then(|| sum / count as f64))
-    }
-
-    /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each.
-    #[allow(clippy::type_complexity)]
-    pub fn trajectory(&mut self, theta: &[f64], cov: &[f64]) -> Result<Trajectory, EstimateError> {
-        let nt = self.ctx.n_theta();
-        let n = self.ctx.n();
-        let (nx, nu, ny) = (self.ctx.setup.nx, self.ctx.model.nu(), self.ctx.ny());
-        let mut spread = Spread {
-            cov,
-            nt,
-            nx,
-            extra: vec![0.0; n * nx * nx],
-            cj: vec![0.0; nx * nt],
-        };
-        let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
-        let model = self.ctx.model;
-        let setup = self.ctx.setup;
-        let est = self.run_at(theta)?;
-        // J C Jᵀ becomes the achievable covariance in place (one N × nx × nx buffer, not two).
-        let mut t = Trajectory {
-            states: vec![0.0; n * nx],
-            state_std: vec![0.0; n * nx],
-            achievable_std: vec![0.0; n * nx],
-            achievable_cov: std::mem::take(&mut spread.extra),
-            outputs: vec![0.0; n * ny],
-            output_std: vec![0.0; n * ny],
-        };
-        let p = &theta[nx..nx + model.np()];
-        let mut sigma = vec![0.0; nx * nx];
-        let mut dgdx = vec![0.0; ny * nx];
-        for k in 0..n {
-            t.states[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
-            t.outputs[k * ny..(k + 1) * ny].copy_from_slice(est.y_smoothed(k));
-            // The achievable covariance P^s_k + J_k C J_kᵀ.
-            let ps = est.p_smoothed(k);
-            let cov_k = &mut t.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
-            for ((v, c), p) in sigma.iter_mut().zip(cov_k.iter_mut()).zip(ps) {
-                *c = p + if have_sens { *c } else { f64::NAN };
-                *v = *c;
-            }
-            for s in 0..nx {
-                t.state_std[k * nx + s] = ps[s * nx + s].max(0.0).sqrt();
-                t.achievable_std[k * nx + s] = sigma[s * nx + s].max(0.0).sqrt();
-            }
-            let at = Point {
-                x: est.x_smoothed(k),
-                u: &setup.inputs[k * nu..(k + 1) * nu],
-                p,
-                c: &setup.constants,
-            };
-            model.dgdx(&at, &mut dgdx);
-            for i in 0..ny {
-                let g = &dgdx[i * nx..(i + 1) * nx];
-                let var: f64 = (0..nx)
-                    .map(|a| g[a] * (0..nx).map(|b| sigma[a * nx + b] * g[b]).sum::<f64>())
-                    .sum();
-                t.output_std[k * ny + i] = var.max(0.0).sqrt();
-            }
-        }
-        Ok(t)
-    }
-
     /// Cost and derivatives at θ without relaxing (for tests: at fixed `R_i`).
     #[cfg(test)]
     pub fn evaluate_fixed(&mut self, theta: &[f64], derivatives: bool) -> Evaluation {
@@ -743,54 +526,6 @@ impl Visit for CostDerivatives<'_> {
     }
 
     fn state(&mut self, _k: usize, _dxs: &[f64]) {}
-}
-
-/// `diag(J_k C J_kᵀ)` of the smoothed states: the spread the parameters' covariance `C` adds.
-struct Spread<'c> {
-    cov: &'c [f64],
-    nt: usize,
-    nx: usize,
-    /// `J_k C J_kᵀ`, `N × nx × nx`.
-    extra: Vec<f64>,
-    /// `C J_kᵀ` scratch, `nx × nt` (row `r` is `C` times row `r` of `J_k`).
-    cj: Vec<f64>,
-}
-
-impl Visit for Spread<'_> {
-    fn residual(&mut self, _k: usize, _dres: &[f64], _dcov: &[f64]) {}
-
-    fn state(&mut self, k: usize, dxs: &[f64]) {
-        let (nt, nx) = (self.nt, self.nx);
-        for r in 0..nx {
-            let j = &dxs[r * nt..(r + 1) * nt];
-            for a in 0..nt {
-                self.cj[r * nt + a] = (0..nt).map(|b| self.cov[a * nt + b] * j[b]).sum();
-            }
-        }
-        for s in 0..nx {
-            let j = &dxs[s * nt..(s + 1) * nt];
-            for r in 0..nx {
-                let cj = &self.cj[r * nt..(r + 1) * nt];
-                self.extra[(k * nx + s) * nx + r] = j.iter().zip(cj).map(|(a, b)| a * b).sum();
-            }
-        }
-    }
-}
-
-/// The smoothed trajectory at θ with its uncertainties, every series sample-major.
-pub(crate) struct Trajectory {
-    /// `N × nx`.
-    pub states: Vec<f64>,
-    /// From `P^s_k` alone.
-    pub state_std: Vec<f64>,
-    /// From `P^s_k + J_k C J_kᵀ`.
-    pub achievable_std: Vec<f64>,
-    /// `P^s_k + J_k C J_kᵀ` itself, `N × nx × nx`.
-    pub achievable_cov: Vec<f64>,
-    /// `g(x^s_k)`, `N × ny`.
-    pub outputs: Vec<f64>,
-    /// Achievable σ of every output, `sqrt(diag(G_k (P^s_k + J_k C J_kᵀ) G_kᵀ))`.
-    pub output_std: Vec<f64>,
 }
 
 /// Every sensitivity of one θ, sample-major with the direction innermost (tests).
