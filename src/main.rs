@@ -73,6 +73,11 @@ enum Command {
         /// With --clock-offset-s: the right ski's clock runs up to this many ppm fast or slow.
         #[arg(long, value_name = "PPM", requires = "clock_offset_s")]
         clock_drift_ppm: Option<f64>,
+        /// The model the camp is for (`telemark models`): the sensors also get the further
+        /// errors it estimates (accelerometer biases, gyro scale factors), the truth files list
+        /// them, and camp.toml names the model in its [defaults].
+        #[arg(long)]
+        model: Option<String>,
     },
     /// Estimate the attitude and the sensor errors of one recording (one ski of one jump):
     /// writes OUT/attitude.csv, OUT/params.json and OUT/report.svg. Without --phases, a
@@ -477,6 +482,7 @@ fn run(cli: Cli) -> Result<()> {
             mag_noise,
             clock_offset_s,
             clock_drift_ppm,
+            model,
         } => {
             use telemark::formats::noise::parse_per_class;
             use telemark::formats::{field::parse_date, hill::resolve_hill};
@@ -512,6 +518,9 @@ fn run(cli: Cli) -> Result<()> {
                     m => m,
                 },
                 clocks: clock_skew(clock_offset_s, clock_drift_ppm)?,
+                model: model
+                    .map(|m| telemark::commands::model_by_name(&m).map(|_| m))
+                    .transpose()?,
             };
             let written = write_camp(&out, &spec)?;
             match session_jumps {

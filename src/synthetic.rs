@@ -43,6 +43,11 @@ pub struct CampSpec {
     pub mag_noise: Option<f64>,
     /// Separate clocks for the two skis of a jump; `None`: both on one clock, as before.
     pub clocks: Option<ClockSkew>,
+    /// The model the camp is for (`[defaults] model` of its manifest): its sensors get the
+    /// errors it estimates beyond the paper's (accelerometer biases for a model with
+    /// `acc_bias_*`, gyro scale factors for one with `gyro_scale_*`), and the truth files list
+    /// them. `None`: the paper's errors only.
+    pub model: Option<String>,
 }
 
 /// How far apart the two sensors' clocks of a jump may be: the right ski's recording gets the
@@ -213,6 +218,17 @@ fn truth_of(e: &SensorErrors, first_attitude: [f64; 3]) -> TrueParameters {
     for (axis, v) in ["x", "y", "z"].iter().zip(e.mag_scale) {
         push(&format!("mag_scale_{axis}"), "1", v);
     }
+    // The further errors, where the simulation has them.
+    for (stem, unit, values) in [
+        ("acc_bias", "m/s^2", e.acc_bias),
+        ("gyro_scale", "1", e.gyro_scale),
+    ] {
+        if values != [0.0; 3] {
+            for (axis, v) in ["x", "y", "z"].iter().zip(values) {
+                push(&format!("{stem}_{axis}"), unit, v);
+            }
+        }
+    }
     TrueParameters { parameters }
 }
 
@@ -291,6 +307,9 @@ pub fn write_camp(out: &Path, spec: &CampSpec) -> Result<Vec<WrittenRecording>> 
         "# Synthetic camp written by `telemark simulate --seed {}`; truth in <id>.truth.*\nhill = \"hill.toml\"\ndate = \"{}\"\n",
         spec.seed, spec.date
     );
+    if let Some(m) = &spec.model {
+        let _ = writeln!(manifest, "\n[defaults]\nmodel = \"{m}\"");
+    }
     let mut written = Vec::new();
     if let (Some(_), Some(_)) = (spec.clocks, spec.session_jumps) {
         anyhow::bail!("separate clocks are simulated for camps of single jumps, not sessions");
@@ -400,7 +419,13 @@ fn jump_config(side: Side, seed: u64, spec: &CampSpec, field: [f64; 3]) -> JumpC
         config.noise.mag = mag;
     }
     config.field_ned = field;
-    config
+    match spec.model.as_deref().and_then(telemark_models::by_name) {
+        Some(model) => {
+            let has = |stem: &str| model.parameters().iter().any(|p| p.name.starts_with(stem));
+            config.with_extra_errors(has("acc_bias_"), has("gyro_scale_"))
+        }
+        None => config,
+    }
 }
 
 /// Walking between two jumps of a session, s: out of the bindings, the skis carried back up and

@@ -710,3 +710,68 @@ fn not_converging_is_reported_with_the_best_iterate() {
         assert!(r[5].parse::<f64>().is_ok(), "values of the best iterate");
     }
 }
+
+#[test]
+fn a_camp_simulated_for_a_model_is_batched_with_it_and_scored_against_its_truth() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let out = telemark(&[
+        "simulate",
+        "--out",
+        s(dir.path()),
+        "--athletes",
+        "1",
+        "--jumps",
+        "1",
+        "--model",
+        "ski_euler_acc",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let manifest = std::fs::read_to_string(dir.path().join("camp.toml")).expect("camp.toml");
+    assert!(
+        manifest.contains("[defaults]\nmodel = \"ski_euler_acc\""),
+        "{manifest}"
+    );
+    let results = dir.path().join("results");
+    let out = telemark(&[
+        "batch",
+        s(&dir.path().join("camp.toml")),
+        "--out",
+        s(&results),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    for ski in ["left", "right"] {
+        let id = format!("a01-j01-{ski}");
+        let truth =
+            load_true_parameters(&dir.path().join(format!("{id}.truth.json"))).expect("truth");
+        let params: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(results.join(&id).join("params.json")).expect("params"),
+        )
+        .expect("json");
+        let estimated = params["parameters"].as_array().expect("parameters");
+        // The truth lists the accelerometer biases; the estimate has them within 3.5 σ.
+        let biases: Vec<_> = truth
+            .parameters
+            .iter()
+            .filter(|p| p.name.starts_with("acc_bias_"))
+            .collect();
+        assert_eq!(biases.len(), 3, "{id}");
+        for t in biases {
+            let e = estimated
+                .iter()
+                .find(|p| p["name"] == t.name.as_str())
+                .expect("estimated");
+            let z = (e["value"].as_f64().unwrap() - t.value) / e["std"].as_f64().unwrap();
+            assert!(z.abs() < 3.5, "{id} {}: z = {z:.2}", t.name);
+        }
+    }
+    // A model the tool does not have is refused before anything is written.
+    let none = dir.path().join("none");
+    let out = telemark(&["simulate", "--out", s(&none), "--model", "nope"]);
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("unknown model `nope`"),
+        "{}",
+        stderr(&out)
+    );
+    assert!(!none.exists());
+}

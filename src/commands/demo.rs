@@ -67,6 +67,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
         gyro_noise: None,
         mag_noise: None,
         clocks: None,
+        model: None,
     };
     println!(
         "telemark demo: {} athletes × {} jumps × both skis, simulated into {}",
