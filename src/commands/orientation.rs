@@ -278,58 +278,6 @@ pub fn rotation_std_of_euler(euler_cov: &[[f64; 3]; 3], pitch: f64, yaw: f64) ->
     [vz.sqrt(), (vx + vy).sqrt(), (vx + vy + vz).sqrt()]
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::commands::score::errors;
-    use crate::formats::output::quaternion_of_euler;
-    use rand::SeedableRng;
-    use rand_distr::{Distribution, StandardNormal};
-
-    #[test]
-    fn the_rotation_sigma_is_that_of_the_benchmarks_error_angles() {
-        // Independent reference: Monte Carlo of small angle errors with this covariance, each
-        // turned into the benchmark's error angles through quaternions (`score::errors`).
-        let (roll, pitch, yaw) = (0.4, -0.6, 2.2);
-        let s = 1e-3;
-        let l = [
-            [s, 0.0, 0.0],
-            [0.3 * s, 0.8 * s, 0.0],
-            [-0.5 * s, 0.2 * s, 1.5 * s],
-        ];
-        let cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
-            std::array::from_fn(|b| (0..3).map(|c| l[a][c] * l[b][c]).sum())
-        });
-        let [h, i, t] = rotation_std_of_euler(&cov, pitch, yaw);
-        let truth = quaternion_of_euler([roll, pitch, yaw]);
-        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
-        let n = 20_000;
-        let mut sq = [0.0; 3];
-        for _ in 0..n {
-            let z: [f64; 3] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
-            let d: [f64; 3] = std::array::from_fn(|a| (0..3).map(|c| l[a][c] * z[c]).sum());
-            let est = quaternion_of_euler([roll + d[0], pitch + d[1], yaw + d[2]]);
-            let e = errors(est, truth);
-            sq = [
-                sq[0] + e[1] * e[1],
-                sq[1] + e[2] * e[2],
-                sq[2] + e[0] * e[0],
-            ];
-        }
-        let rms = sq.map(|v| (v / n as f64).sqrt());
-        for (name, mc, sigma) in [
-            ("heading", rms[0], h),
-            ("inclination", rms[1], i),
-            ("total", rms[2], t),
-        ] {
-            assert!(
-                (mc / sigma - 1.0).abs() < 0.03,
-                "{name}: Monte Carlo {mc:.3e}, σ {sigma:.3e}"
-            );
-        }
-    }
-}
-
 fn write_outputs(
     out: &Path,
     model: &dyn Model,
@@ -517,4 +465,56 @@ fn write_report_owned(path: &Path, o: &OwnedReport) -> Result<()> {
             noise: Some(&o.noise),
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::commands::score::errors;
+    use crate::formats::output::quaternion_of_euler;
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    #[test]
+    fn the_rotation_sigma_is_that_of_the_benchmarks_error_angles() {
+        // Independent reference: Monte Carlo of small angle errors with this covariance, each
+        // turned into the benchmark's error angles through quaternions (`score::errors`).
+        let (roll, pitch, yaw) = (0.4, -0.6, 2.2);
+        let s = 1e-3;
+        let l = [
+            [s, 0.0, 0.0],
+            [0.3 * s, 0.8 * s, 0.0],
+            [-0.5 * s, 0.2 * s, 1.5 * s],
+        ];
+        let cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
+            std::array::from_fn(|b| (0..3).map(|c| l[a][c] * l[b][c]).sum())
+        });
+        let [h, i, t] = rotation_std_of_euler(&cov, pitch, yaw);
+        let truth = quaternion_of_euler([roll, pitch, yaw]);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let n = 20_000;
+        let mut sq = [0.0; 3];
+        for _ in 0..n {
+            let z: [f64; 3] = std::array::from_fn(|_| StandardNormal.sample(&mut rng));
+            let d: [f64; 3] = std::array::from_fn(|a| (0..3).map(|c| l[a][c] * z[c]).sum());
+            let est = quaternion_of_euler([roll + d[0], pitch + d[1], yaw + d[2]]);
+            let e = errors(est, truth);
+            sq = [
+                sq[0] + e[1] * e[1],
+                sq[1] + e[2] * e[2],
+                sq[2] + e[0] * e[0],
+            ];
+        }
+        let rms = sq.map(|v| (v / n as f64).sqrt());
+        for (name, mc, sigma) in [
+            ("heading", rms[0], h),
+            ("inclination", rms[1], i),
+            ("total", rms[2], t),
+        ] {
+            assert!(
+                (mc / sigma - 1.0).abs() < 0.03,
+                "{name}: Monte Carlo {mc:.3e}, σ {sigma:.3e}"
+            );
+        }
+    }
 }
