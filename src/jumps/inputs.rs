@@ -80,16 +80,13 @@ impl Attitude {
     }
 }
 
-/// The columns of `attitude.csv` the analysis needs.
-const ATTITUDE_COLUMNS: [&str; 7] = [
-    "time_s",
-    "roll_deg",
-    "pitch_deg",
-    "yaw_deg",
-    "roll_std_deg",
-    "pitch_std_deg",
-    "yaw_std_deg",
-];
+/// The columns of `attitude.csv` the analysis needs: the angles and their σ (not the
+/// quaternion that follows them).
+const ANGLE_COLUMNS: usize = 7;
+
+fn attitude_columns() -> &'static [&'static str] {
+    &crate::formats::output::ATTITUDE_COLUMNS[..ANGLE_COLUMNS]
+}
 
 /// A CSV file opened, with its header.
 pub fn open_csv(
@@ -110,14 +107,14 @@ pub fn open_csv(
 /// Reads `attitude.csv`; a mistake is reported with the file, line and column.
 pub fn load_attitude(path: &Path) -> Result<Attitude> {
     let (mut reader, header) = open_csv(path, csv::Trim::All)?;
-    let index = column_indices(path, &header, &ATTITUDE_COLUMNS)?;
+    let index = column_indices(path, &header, attitude_columns())?;
     let mut a = Attitude::default();
     for (row, record) in reader.records().enumerate() {
         let line = row + 2;
         let record = record.with_context(|| format!("{}:{line}: not CSV", path.display()))?;
-        let mut v = [0.0; 7];
+        let mut v = [0.0; ANGLE_COLUMNS];
         for (k, &i) in index.iter().enumerate() {
-            v[k] = number(path, line, ATTITUDE_COLUMNS[k], record.get(i))?;
+            v[k] = number(path, line, attitude_columns()[k], record.get(i))?;
         }
         if a.time.last().is_some_and(|&t| v[0] <= t) {
             bail!(
