@@ -775,3 +775,35 @@ fn a_camp_simulated_for_a_model_is_batched_with_it_and_scored_against_its_truth(
     );
     assert!(!none.exists());
 }
+
+#[test]
+fn a_recording_without_a_hill_with_a_gap_keeps_one_row_per_recorded_sample() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    simulate(dir.path(), 1, 1, 4);
+    // 0.2 s lost in the middle of the recording: bridged, not written.
+    let rec = dir.path().join("a01-j01-left.csv");
+    let text = std::fs::read_to_string(&rec).expect("recording");
+    let lines: Vec<&str> = text.lines().collect();
+    let kept: Vec<&str> = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(2000..2020).contains(i))
+        .map(|(_, l)| *l)
+        .collect();
+    std::fs::write(&rec, kept.join("\n") + "\n").expect("write");
+    let out = dir.path().join("est");
+    let run = telemark(&["estimate", s(&rec), "--out", s(&out)]);
+    assert!(run.status.success(), "{}", stderr(&run));
+    let rows = |f: &str| {
+        std::fs::read_to_string(out.join(f))
+            .expect("output")
+            .lines()
+            .count()
+    };
+    assert_eq!(rows("attitude.csv"), kept.len());
+    assert_eq!(rows("orientation_std.csv"), kept.len());
+    let params: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("params"))
+            .expect("json");
+    assert_eq!(params["bridged"].as_array().map(Vec::len), Some(1));
+}

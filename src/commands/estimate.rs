@@ -636,15 +636,15 @@ fn merge_warnings(warnings: &mut Vec<String>, r: &MlEstimate) -> String {
 
 /// The attitude of the recorded samples (those inserted to bridge a gap stay internal), in
 /// degrees, from the model's angle outputs `angles` with their achievable σ.
-struct Attitude {
-    recorded: Vec<usize>,
-    time: Vec<f64>,
-    attitude_deg: Vec<[f64; 3]>,
-    attitude_std_deg: Vec<[f64; 3]>,
-    rows: Vec<AttitudeRow>,
+pub(crate) struct Attitude {
+    pub recorded: Vec<usize>,
+    pub time: Vec<f64>,
+    pub attitude_deg: Vec<[f64; 3]>,
+    pub attitude_std_deg: Vec<[f64; 3]>,
+    pub rows: Vec<AttitudeRow>,
 }
 
-fn attitude_of(r: &MlEstimate, angles: [usize; 3]) -> Attitude {
+pub(crate) fn attitude_of(r: &MlEstimate, angles: [usize; 3]) -> Attitude {
     let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
     let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
     let attitude_deg: Vec<[f64; 3]> = recorded

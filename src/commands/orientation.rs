@@ -24,9 +24,11 @@ use telemark_estimator::rest::{RestSettings, rest_windows};
 use telemark_models::Model;
 
 use super::estimate::report_inputs::{noise_report, noise_sigma};
-use super::estimate::{disturbance_spans, noise_parameters, params_with, robustness_reports};
+use super::estimate::{
+    Attitude, attitude_of, disturbance_spans, noise_parameters, params_with, robustness_reports,
+};
 use crate::formats::output::{
-    AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
+    Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
 use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
@@ -174,7 +176,7 @@ pub fn estimate_orientation(
     };
     let mut params = params_of(model, &r, opts, &warnings);
     robustness_reports(model, &r, &mut params);
-    write_outputs(out, model, &rec, &r, angles, &params, &rest)?;
+    write_outputs(out, model, (&rec, &input), &r, angles, &params, &rest)?;
     Ok(Oriented {
         status,
         params,
@@ -222,42 +224,57 @@ fn params_of(
     params_with(r, (opts.cost, opts.sensitivities), parameters, log)
 }
 
-/// The achievable σ of the rotation error about the vertical (heading), about the horizontal
+/// Per recorded sample (`recorded`: the estimate's samples that are the recording's, in order),
+/// the achievable σ of the rotation error about the vertical (heading), about the horizontal
 /// axes (inclination) and in all (the root of the trace), rad: the angles' covariance
-/// `G (P^s + J C Jᵀ) Gᵀ` carried to a small rotation in the reference frame, `δ = E δ(φ, θ, ψ)`
-/// with `E = [R_z R_y e_x, R_z e_y, e_z]` for z-y-x angles.
-pub fn rotation_std(
+/// `G (P^s + J C Jᵀ) Gᵀ` carried to a small rotation in the reference frame (see
+/// [`rotation_std_of_euler`]). `input` holds the recording's channels.
+pub fn rotation_stds(
     model: &dyn Model,
     r: &MlEstimate,
-    inputs: &[f64],
+    input: &est::Recording,
     angles: [usize; 3],
-    k: usize,
-) -> [f64; 3] {
-    let (nx, nu) = (r.nx, model.nu());
+    recorded: &[usize],
+) -> Vec<[f64; 3]> {
+    let nx = r.nx;
     let p = &r.theta[nx..nx + model.np()];
     let c: Vec<f64> = model.constants().iter().map(|c| c.default).collect();
+    let columns: Vec<&[f64]> = model
+        .inputs()
+        .iter()
+        .map(|v| input.channel(v.name).expect("checked by check_model"))
+        .collect();
+    let mut u = vec![0.0; model.nu()];
     let mut dgdx = vec![0.0; model.ny() * nx];
-    model.dgdx(
-        &telemark_models::Point {
+    let mut out = Vec::with_capacity(recorded.len());
+    for (j, &k) in recorded.iter().enumerate() {
+        for (slot, column) in u.iter_mut().zip(&columns) {
+            *slot = column[j];
+        }
+        let at = telemark_models::Point {
             x: r.state(k),
-            u: &inputs[k * nu..(k + 1) * nu],
+            u: &u,
             p,
             c: &c,
-        },
-        &mut dgdx,
-    );
-    let cov = &r.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
-    // The angles' covariance G P Gᵀ.
-    let g = |a: usize, s: usize| dgdx[angles[a] * nx + s];
-    let euler_cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
-        std::array::from_fn(|b| {
-            (0..nx)
-                .map(|s| g(a, s) * (0..nx).map(|t| cov[s * nx + t] * g(b, t)).sum::<f64>())
-                .sum()
-        })
-    });
-    let out = r.output(k);
-    rotation_std_of_euler(&euler_cov, out[angles[1]], out[angles[2]])
+        };
+        model.dgdx(&at, &mut dgdx);
+        let cov = &r.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
+        let g = |a: usize, s: usize| dgdx[angles[a] * nx + s];
+        let euler_cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
+            std::array::from_fn(|b| {
+                (0..nx)
+                    .map(|s| g(a, s) * (0..nx).map(|t| cov[s * nx + t] * g(b, t)).sum::<f64>())
+                    .sum()
+            })
+        });
+        let y = r.output(k);
+        out.push(rotation_std_of_euler(
+            &euler_cov,
+            y[angles[1]],
+            y[angles[2]],
+        ));
+    }
+    out
 }
 
 /// The heading, inclination and total σ (rad) of the rotation error of z-y-x angles whose
@@ -281,7 +298,7 @@ pub fn rotation_std_of_euler(euler_cov: &[[f64; 3]; 3], pitch: f64, yaw: f64) ->
 fn write_outputs(
     out: &Path,
     model: &dyn Model,
-    rec: &Recording,
+    (rec, input): (&Recording, &est::Recording),
     r: &MlEstimate,
     angles: [usize; 3],
     params: &Params,
@@ -289,27 +306,14 @@ fn write_outputs(
 ) -> Result<()> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
-    let deg = |v: f64| v.to_degrees();
-    // One row per recorded sample: the samples inserted to bridge a gap stay internal.
-    let recorded: Vec<usize> = (0..r.time.len()).filter(|&k| r.recorded[k]).collect();
-    let attitude_deg: Vec<[f64; 3]> = recorded
-        .iter()
-        .map(|&k| angles.map(|i| deg(r.output(k)[i])))
-        .collect();
-    let std_deg: Vec<[f64; 3]> = recorded
-        .iter()
-        .map(|&k| angles.map(|i| deg(r.output_std[k * r.ny + i])))
-        .collect();
-    let rows: Vec<AttitudeRow> = recorded
-        .iter()
-        .zip(attitude_deg.iter().zip(&std_deg))
-        .map(|(&k, (a, s))| AttitudeRow {
-            time_s: r.time[k],
-            angles_deg: *a,
-            std_deg: *s,
-        })
-        .collect();
-    let inputs = input_matrix(model, rec);
+    let Attitude {
+        recorded,
+        time,
+        attitude_deg,
+        attitude_std_deg,
+        rows,
+    } = attitude_of(r, angles);
+    let rotation = rotation_stds(model, r, input, angles, &recorded);
     let report_tmp = out.join(".report.svg.partial");
     let report = report_data(
         model,
@@ -318,7 +322,7 @@ fn write_outputs(
         params,
         (rest, &recorded),
         &attitude_deg,
-        &std_deg,
+        &attitude_std_deg,
     );
     if let Err(e) = write_report_owned(&report_tmp, &report) {
         let _ = std::fs::remove_file(&report_tmp);
@@ -330,9 +334,9 @@ fn write_outputs(
             w,
             "time_s,heading_std_deg,inclination_std_deg,total_std_deg"
         )?;
-        for &k in &recorded {
-            let [h, i, t] = rotation_std(model, r, &inputs, angles, k).map(deg);
-            writeln!(w, "{},{h:.6},{i:.6},{t:.6}", r.time[k])?;
+        for (t, sigma) in time.iter().zip(&rotation) {
+            let [h, i, total] = sigma.map(f64::to_degrees);
+            writeln!(w, "{t},{h:.6},{i:.6},{total:.6}")?;
         }
         Ok(())
     })?;
@@ -340,19 +344,6 @@ fn write_outputs(
     std::fs::rename(&report_tmp, out.join("report.svg"))
         .with_context(|| format!("{}: cannot write report.svg", out.display()))?;
     Ok(())
-}
-
-/// The model's inputs per sample, `N × nu`, by name from the recording's channels.
-fn input_matrix(model: &dyn Model, rec: &Recording) -> Vec<f64> {
-    let input = channels(rec, false);
-    let columns: Vec<&[f64]> = model
-        .inputs()
-        .iter()
-        .map(|v| input.channel(v.name).expect("checked by check_model"))
-        .collect();
-    (0..rec.time.len())
-        .flat_map(|k| columns.iter().map(move |c| c[k]))
-        .collect()
 }
 
 /// What `report.svg` shows of an orientation estimate: no phases and no pseudo attitude; the
