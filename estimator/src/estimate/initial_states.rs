@@ -27,19 +27,49 @@ pub(super) fn states_with_outputs<M: Model + ?Sized>(
     p: &[f64],
     c: &[f64],
 ) -> Option<Vec<f64>> {
-    let rates = body_rate_inputs(model)?;
-    let zero: Vec<(usize, f64)> = targets.iter().map(|&(i, _)| (i, 0.0)).collect();
-    let identity = solve(model, &zero, &vec![0.0; model.nu()], p, c)?;
+    let identity = identity_state(model, targets, p, c)?;
     let angle = |name: &str| {
         targets
             .iter()
             .find(|&&(i, _)| model.outputs()[i].name == name)
             .map_or(0.0, |&(_, v)| v)
     };
-    let mut x = identity;
-    // z-y-x: yaw about the body z axis, then pitch about y, then roll about x.
-    for (axis, value) in [(2, angle("yaw")), (1, angle("pitch")), (0, angle("roll"))] {
-        let mut u = vec![0.0; model.nu()];
+    turned(
+        model,
+        &identity,
+        [angle("roll"), angle("pitch"), angle("yaw")],
+        p,
+        c,
+    )
+}
+
+/// The state whose angle outputs `targets` (their indices; the values are ignored) are all
+/// zero, or `None` (see [`states_with_outputs`]).
+fn identity_state<M: Model + ?Sized>(
+    model: &M,
+    targets: &[(usize, f64)],
+    p: &[f64],
+    c: &[f64],
+) -> Option<Vec<f64>> {
+    body_rate_inputs(model)?;
+    let zero: Vec<(usize, f64)> = targets.iter().map(|&(i, _)| (i, 0.0)).collect();
+    solve(model, &zero, &vec![0.0; model.nu()], p, c)
+}
+
+/// `identity` turned by the model's own kinematics through z-y-x angles `[roll, pitch, yaw]`:
+/// yaw about the body z axis, then pitch about y, then roll about x.
+fn turned<M: Model + ?Sized>(
+    model: &M,
+    identity: &[f64],
+    [roll, pitch, yaw]: [f64; 3],
+    p: &[f64],
+    c: &[f64],
+) -> Option<Vec<f64>> {
+    let rates = body_rate_inputs(model)?;
+    let mut x = identity.to_vec();
+    let mut u = vec![0.0; model.nu()];
+    for (axis, value) in [(2, yaw), (1, pitch), (0, roll)] {
+        u.fill(0.0);
         u[rates[axis]] = value;
         rotate(model, &mut x, &u, p, c);
     }
@@ -72,9 +102,11 @@ pub(super) fn states_at_rest<M: Model + ?Sized>(
     }
     let u = vec![0.0; model.nu()];
     let mut g = vec![0.0; model.ny()];
+    // Found once: every candidate is this state turned.
+    let angle_targets: Vec<(usize, f64)> = angles.iter().map(|&i| (i, 0.0)).collect();
+    let identity = identity_state(model, &angle_targets, p, c)?;
     let mut misfit = |e: &[f64; 3]| -> Option<(f64, Vec<f64>)> {
-        let targets: Vec<(usize, f64)> = angles.iter().copied().zip(e.iter().copied()).collect();
-        let x = states_with_outputs(model, &targets, p, c)?;
+        let x = turned(model, &identity, *e, p, c)?;
         model.g(&Point { x: &x, u: &u, p, c }, &mut g);
         let cost = mean
             .iter()
