@@ -19,6 +19,7 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
 use crate::formats::read_bytes;
+use crate::jumps::inputs::column_indices;
 
 /// The frame of the truth quaternions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,15 +116,7 @@ fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
         .headers()
         .with_context(|| format!("{}:1: cannot read the header", path.display()))?
         .clone();
-    let index: Vec<usize> = names
-        .iter()
-        .map(|n| {
-            header
-                .iter()
-                .position(|h| h == *n)
-                .with_context(|| format!("{}:1: missing column `{n}`", path.display()))
-        })
-        .collect::<Result<_>>()?;
+    let index = column_indices(path, &header, names)?;
     let mut out = vec![Vec::new(); names.len()];
     for (row, record) in reader.records().enumerate() {
         let line = row + 2;
