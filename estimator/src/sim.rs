@@ -410,30 +410,22 @@ impl JumpConfig {
             check("field_ned", v, v.is_finite(), "finite")?;
         }
         let e = &self.errors;
-        for v in e.gyro_bias {
-            check("errors.gyro_bias", v, v.is_finite(), "finite")?;
+        for (name, values) in [
+            ("errors.gyro_bias", e.gyro_bias),
+            ("errors.mag_bias", e.mag_bias),
+            ("errors.acc_bias", e.acc_bias),
+        ] {
+            for v in values {
+                check(name, v, v.is_finite(), "finite")?;
+            }
         }
-        for v in e.mag_bias {
-            check("errors.mag_bias", v, v.is_finite(), "finite")?;
-        }
-        for v in e.mag_scale {
-            check(
-                "errors.mag_scale",
-                v,
-                v > -1.0 && v.is_finite(),
-                "finite and > -1",
-            )?;
-        }
-        for v in e.gyro_scale {
-            check(
-                "errors.gyro_scale",
-                v,
-                v > -1.0 && v.is_finite(),
-                "finite and > -1",
-            )?;
-        }
-        for v in e.acc_bias {
-            check("errors.acc_bias", v, v.is_finite(), "finite")?;
+        for (name, values) in [
+            ("errors.mag_scale", e.mag_scale),
+            ("errors.gyro_scale", e.gyro_scale),
+        ] {
+            for v in values {
+                check(name, v, v > -1.0 && v.is_finite(), "finite and > -1")?;
+            }
         }
         let n = &self.noise;
         for v in n.gyro_by_class.into_iter().flatten() {
