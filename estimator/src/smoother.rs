@@ -561,7 +561,17 @@ fn first_order<M: Model + ?Sized>(model: &M, use_step: bool, at: &Point, out: St
 }
 
 fn all_finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+    // `x · 0` is 0 for a finite `x` and NaN otherwise: four branch-free lanes instead of a
+    // test and a branch per entry (these checks run over every tangent block of every sample).
+    let mut lanes = [0.0f64; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for (l, x) in lanes.iter_mut().zip(c) {
+            *l += x * 0.0;
+        }
+    }
+    let tail: f64 = chunks.remainder().iter().map(|x| x * 0.0).sum();
+    (lanes.iter().sum::<f64>() + tail) == 0.0
 }
 
 impl Rk4 {

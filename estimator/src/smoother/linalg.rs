@@ -8,18 +8,7 @@
 #[inline]
 pub(crate) fn mul(a: &[f64], b: &[f64], c: &mut [f64], m: usize, k: usize, n: usize) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    if k == 0 {
-        c[..m * n].fill(0.0);
-        return;
-    }
-    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
-        // The first term assigns, so no separate zeroing pass (a call per row for short rows).
-        let a0 = ai[0];
-        for (cij, b0j) in ci.iter_mut().zip(&b[..n]) {
-            *cij = a0 * b0j;
-        }
-        row_add(ci, &ai[1..], &b[n..k * n], 1.0);
-    }
+    products(a, b, c, m, k, n, None);
 }
 
 /// `c += α a b` with `a` `m × k`, `b` `k × n`, `c` `m × n`.
@@ -34,26 +23,138 @@ pub(crate) fn mul_add(
     alpha: f64,
 ) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    if k == 0 {
-        return;
+    products(a, b, c, m, k, n, Some(alpha));
+}
+
+/// `c = a b`, or `c += α a b` with `Some(α)`, by the kernels compiled for this processor.
+///
+/// The tangent's products are small matrices times wide blocks (`nθ` directions or a multiple
+/// per row), so what they cost is loop overhead and vector width, not arithmetic: the inner
+/// dimension is a compile-time constant ([`rows_times`]), the columns go four at a time, and
+/// with AVX2 those four are one instruction. Both builds perform the same operations in the
+/// same order (no fused multiply-add), so they give the same results.
+#[inline]
+fn products(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: Option<f64>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, checked just above.
+        return unsafe { products_avx2(a, b, c, m, k, n, accumulate) };
     }
-    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
-        row_add(ci, ai, &b[..k * n], alpha);
+    products_any(a, b, c, m, k, n, accumulate);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn products_avx2(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: Option<f64>,
+) {
+    products_any(a, b, c, m, k, n, accumulate);
+}
+
+/// Dispatches on the inner dimension: a constant up to 10 (states, inputs, outputs), a loop
+/// beyond.
+#[inline(always)]
+fn products_any(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: Option<f64>,
+) {
+    macro_rules! dispatch {
+        ($($k:literal)*) => {
+            match k {
+                $($k => rows_times::<$k>(a, b, c, m, n, accumulate),)*
+                _ => rows_times_any(a, b, c, m, k, n, accumulate),
+            }
+        };
+    }
+    dispatch!(1 2 3 4 5 6 7 8 9 10);
+}
+
+/// [`products`] with the inner dimension `K` known: each block of four columns of a row of `c`
+/// is summed in registers over the `K` rows of `b` and stored once.
+#[inline(always)]
+fn rows_times<const K: usize>(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    n: usize,
+    accumulate: Option<f64>,
+) {
+    let quads = n / 4;
+    let rows: [&[f64]; K] = std::array::from_fn(|l| &b[l * n..(l + 1) * n]);
+    let blocks: [&[[f64; 4]]; K] = std::array::from_fn(|l| &rows[l].as_chunks::<4>().0[..quads]);
+    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(K)) {
+        let s: [f64; K] = std::array::from_fn(|l| match accumulate {
+            Some(alpha) => alpha * ai[l],
+            None => ai[l],
+        });
+        let (c4, tail) = ci.as_chunks_mut::<4>();
+        for (q, cq) in c4.iter_mut().enumerate() {
+            let mut acc = match accumulate {
+                Some(_) => *cq,
+                None => [0.0; 4],
+            };
+            for (sl, bl) in s.iter().zip(&blocks) {
+                for (x, y) in acc.iter_mut().zip(&bl[q]) {
+                    *x += sl * y;
+                }
+            }
+            *cq = acc;
+        }
+        for (t, cj) in tail.iter_mut().enumerate() {
+            let j = quads * 4 + t;
+            let mut acc = if accumulate.is_some() { *cj } else { 0.0 };
+            for (sl, row) in s.iter().zip(&rows) {
+                acc += sl * row[j];
+            }
+            *cj = acc;
+        }
     }
 }
 
-/// `c += α Σ_l a_l b_l` for the row `c` and the rows `b_l` of `b`, skipping zero `a_l` (common
-/// in the structured Jacobians).
-#[inline]
-fn row_add(c: &mut [f64], a: &[f64], b: &[f64], alpha: f64) {
-    let n = c.len();
-    for (al, bl) in a.iter().zip(b.chunks_exact(n)) {
-        let s = alpha * al;
-        if s == 0.0 {
+/// [`products`] for any inner dimension, skipping the zero entries of `a`.
+fn rows_times_any(
+    a: &[f64],
+    b: &[f64],
+    c: &mut [f64],
+    m: usize,
+    k: usize,
+    n: usize,
+    accumulate: Option<f64>,
+) {
+    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k.max(1))) {
+        if accumulate.is_none() {
+            ci.fill(0.0);
+        }
+        if k == 0 {
             continue;
         }
-        for (cj, bj) in c.iter_mut().zip(bl) {
-            *cj += s * bj;
+        for (al, bl) in ai.iter().zip(b.chunks_exact(n)) {
+            let s = accumulate.unwrap_or(1.0) * al;
+            if s != 0.0 {
+                for (cj, bj) in ci.iter_mut().zip(bl) {
+                    *cj += s * bj;
+                }
+            }
         }
     }
 }
