@@ -802,17 +802,26 @@ pub fn limit_at<M: Model + ?Sized>(
     let cramer_rao =
         lm::cramer_rao(theta, &information, &setup.bounds.at_bound(theta), settings)
             .map_err(|e| EstimateError::Optimiser(format!("no Cramér-Rao bounds at θ: {e}")))?;
-    let cov: Vec<f64> = cramer_rao
-        .covariance
-        .iter()
-        .map(|v| if v.is_finite() { *v } else { 0.0 })
-        .collect();
+    let cov = covariance_or_zero(&Ok(cramer_rao.clone()), theta.len());
     let trajectory = obj.trajectory(theta, &cov)?;
     Ok(Limit {
         cramer_rao,
         achievable_std: trajectory.achievable_std,
         output_std: trajectory.output_std,
     })
+}
+
+/// The parameters' covariance that the achievable σ carry: the Cramér-Rao covariance with its
+/// non-finite entries (parameters at a bound) as zero, and all zero without bounds.
+pub(crate) fn covariance_or_zero(cr: &Result<CramerRao, CramerRaoError>, n: usize) -> Vec<f64> {
+    match cr {
+        Ok(c) => c
+            .covariance
+            .iter()
+            .map(|v| if v.is_finite() { *v } else { 0.0 })
+            .collect(),
+        Err(_) => vec![0.0; n * n],
+    }
 }
 
 /// [`prepare`] and [`run`] in one call.

@@ -154,6 +154,12 @@ pub struct Settings {
     /// derivatives are cheap and [`Objective::relax`] reports no change; wasteful otherwise.
     /// Default false.
     pub trial_derivatives: bool,
+    /// Compute the derivatives at the final point when the run converges on an accepted step
+    /// ([`Fit::gradient`], [`Fit::information`]). A caller that needs them from a pass of its
+    /// own (the estimator's last pass also gives the smoothed states' sensitivities) saves one
+    /// derivative evaluation per run without. Only for objectives whose [`Objective::relax`]
+    /// changes nothing, since the final point is then not relaxed either. Default true.
+    pub final_derivatives: bool,
 }
 
 impl Default for Settings {
@@ -169,6 +175,7 @@ impl Default for Settings {
             min_gain_ratio: 1e-4,
             diagonal_floor: 1e-9,
             trial_derivatives: false,
+            final_derivatives: true,
         }
     }
 }
@@ -257,9 +264,10 @@ pub struct IterationRecord {
 pub struct Fit {
     pub theta: Vec<f64>,
     pub cost: f64,
-    pub gradient: Vec<f64>,
-    /// Row-major n×n information at `theta`.
-    pub information: Vec<f64>,
+    /// `None` when [`Settings::final_derivatives`] skipped them.
+    pub gradient: Option<Vec<f64>>,
+    /// Row-major n×n information at `theta` (`None` as [`Fit::gradient`]).
+    pub information: Option<Vec<f64>>,
     pub converged: bool,
     pub status: Status,
     /// Accepted steps.
@@ -274,18 +282,20 @@ pub struct Fit {
 }
 
 impl Fit {
-    /// Cramér-Rao bounds at the optimum; parameters on a bound are excluded.
+    /// Cramér-Rao bounds at the optimum, from the information of the run (`None` if it was
+    /// not computed, see [`Settings::final_derivatives`]); parameters on a bound are excluded.
     pub fn cramer_rao(
         &self,
         bounds: &Bounds,
         settings: &CramerRaoSettings,
-    ) -> Result<CramerRao, CramerRaoError> {
-        cramer_rao(
+    ) -> Option<Result<CramerRao, CramerRaoError>> {
+        let information = self.information.as_ref()?;
+        Some(cramer_rao(
             &self.theta,
-            &self.information,
+            information,
             &bounds.at_bound(&self.theta),
             settings,
-        )
+        ))
     }
 }
 
@@ -494,6 +504,8 @@ pub fn minimize<O: Objective + ?Sized>(
     let mut iterations = 0;
     let mut log = Vec::new();
     let mut last_trial_non_finite = false;
+    // The final point when its derivatives are skipped: θ and its cost.
+    let mut bare: Option<(Vec<f64>, f64)> = None;
     let mut d = scaling(&point.information, settings.diagonal_floor);
 
     let status = loop {
@@ -629,34 +641,48 @@ pub fn minimize<O: Objective + ?Sized>(
         iterations += 1;
         damping *= (1.0 - (2.0 * gain - 1.0).powi(3)).max(1.0 / 3.0);
         nu = 2.0;
-        let cost_before = point.cost;
+        let tolerance =
+            (settings.cost_tolerance * point.cost.abs()).max(settings.decrease_tolerance);
+        let converged = if actual <= tolerance && predicted <= tolerance {
+            Some(ConvergenceReason::CostChange)
+        } else if tiny {
+            Some(ConvergenceReason::StepSize)
+        } else {
+            None
+        };
+        if let (Some(reason), false) = (converged, settings.final_derivatives) {
+            bare = Some((trial, eval.cost));
+            break Status::Converged { reason };
+        }
         match obj.point(trial, Some(eval))? {
             Ok(next) => point = next,
             Err(()) => break Status::NonFiniteDerivatives,
         }
         d = scaling(&point.information, settings.diagonal_floor);
-
-        let tolerance =
-            (settings.cost_tolerance * cost_before.abs()).max(settings.decrease_tolerance);
-        if actual <= tolerance && predicted <= tolerance {
-            break Status::Converged {
-                reason: ConvergenceReason::CostChange,
-            };
-        }
-        if tiny {
-            break Status::Converged {
-                reason: ConvergenceReason::StepSize,
-            };
+        if let Some(reason) = converged {
+            break Status::Converged { reason };
         }
     };
 
+    let (theta, cost, gradient, information) = match bare {
+        Some((theta, cost)) => (theta, cost, None, None),
+        None => {
+            let information = (0..n * n)
+                .map(|k| point.information[(k / n, k % n)])
+                .collect();
+            (
+                point.theta,
+                point.cost,
+                Some(point.gradient),
+                Some(information),
+            )
+        }
+    };
     Ok(Fit {
-        information: (0..n * n)
-            .map(|k| point.information[(k / n, k % n)])
-            .collect(),
-        theta: point.theta,
-        cost: point.cost,
-        gradient: point.gradient,
+        information,
+        theta,
+        cost,
+        gradient,
         converged: matches!(status, Status::Converged { .. }),
         status,
         iterations,

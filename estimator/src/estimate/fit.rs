@@ -7,7 +7,8 @@ use super::noise::{self, NoiseClass, NoiseTarget};
 use super::objective::MlObjective;
 use super::robust::{self, Disturbance};
 use super::{
-    ClassConsistency, Consistency, EstimateError, MlEstimate, Settings, Setup, Start, explained,
+    ClassConsistency, Consistency, CostMode, EstimateError, MlEstimate, Sensitivities, Settings,
+    Setup, Start, covariance_or_zero, explained,
 };
 use crate::lm;
 
@@ -19,6 +20,12 @@ const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
 /// The settings of the fits of `setup`.
 pub(super) fn fit_settings(setup: &Setup, settings: &Settings) -> Settings {
     let mut s = settings.clone();
+    // The final fit's information comes from the pass that also gives the states'
+    // sensitivities ([`finish`]), so no run computes derivatives at its final point. That
+    // pass visits the innovations first, as only the exact engine does, and `pem` is the cost
+    // whose relaxation changes nothing.
+    s.lm.final_derivatives =
+        !(s.mode == CostMode::Pem && s.sensitivities == Sensitivities::Analytic);
     if !setup.noise.parameters.is_empty() {
         s.lm.decrease_tolerance = s.lm.decrease_tolerance.max(NOISE_DECREASE_TOLERANCE);
     }
@@ -108,19 +115,22 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
     let sensors = sensor_outputs(model);
     let n = setup.time.len();
     let none = vec![false; n];
-    let (fit, flags) = if setup.noise.parameters.is_empty() {
-        let (fit, _) = minimize(model, setup, start, settings)?;
-        gate(model, setup, fit, none, settings)?
+    let gated_second;
+    let (fit, flags, last) = if setup.noise.parameters.is_empty() {
+        let (fit, obj) = minimize(model, setup, start, settings)?;
+        gate(model, setup, fit, none, Some(obj), settings)?
     } else {
         let fixed = setup.with_noise_fixed_at(start);
-        let (first, _) = minimize(model, &fixed, &fixed.theta0, settings)?;
-        let (first, flags) = gate(model, &fixed, first, none, settings)?;
+        let (first, obj) = minimize(model, &fixed, &fixed.theta0, settings)?;
+        let (first, flags, obj) = gate(model, &fixed, first, none, Some(obj), settings)?;
         let mut start = start.to_vec();
         start[..first.theta.len()].copy_from_slice(&first.theta);
         // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;
         // the innovations of the first stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
         let gated_fixed = fixed.without_readings(&flags, sensors);
-        let mut obj = MlObjective::new(model, &gated_fixed, settings.mode, settings.sensitivities);
+        let mut obj = obj.unwrap_or_else(|| {
+            MlObjective::new(model, &gated_fixed, settings.mode, settings.sensitivities)
+        });
         for (a, p) in setup.noise.parameters.iter().enumerate() {
             let (outputs, classes) = match &p.target {
                 NoiseTarget::Pseudo { outputs } => (outputs.clone(), None),
@@ -146,14 +156,16 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
         let mut rest = settings.clone();
         rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(first.iterations);
         rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(first.evaluations);
-        let gated = setup.without_readings(&flags, sensors);
-        let (second, _) = minimize(model, &gated, &start, &rest)?;
+        gated_second = setup.without_readings(&flags, sensors);
+        let (second, obj) = minimize(model, &gated_second, &start, &rest)?;
         let fit = chain(first, second, setup.theta0.len());
-        gate(model, setup, fit, flags, settings)?
+        gate(model, setup, fit, flags, Some(obj), settings)?
     };
     let gated = setup.without_readings(&flags, sensors);
     let (disturbances, consistency) = {
-        let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
+        let mut obj = last.unwrap_or_else(|| {
+            MlObjective::new(model, &gated, settings.mode, settings.sensitivities)
+        });
         let disturbances = if flags.contains(&true) {
             let nis = obj.prediction_nis(&fit.theta, &setup.measurements, sensors)?;
             robust::stretches(&flags, &nis, &setup.time)
@@ -176,30 +188,43 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
 
 /// Rounds of the rule of [`robust`] on `base` from `fit` with the readings `flags` excludes:
 /// flag, exclude, refine, until the flags no longer change.
-fn gate<M: Model + ?Sized>(
-    model: &M,
-    base: &Setup,
+///
+/// `fitted` is the objective `fit` was made with (on `base` without the readings of `flags`),
+/// whose smoother already ran at the fit's θ: the first round reads its innovations instead
+/// of running again. It is handed back if the flags did not change, for the same reason.
+#[allow(clippy::type_complexity)]
+fn gate<'a, M: Model + ?Sized>(
+    model: &'a M,
+    base: &'a Setup,
     mut fit: lm::Fit,
     mut flags: Vec<bool>,
+    mut fitted: Option<MlObjective<'a, M>>,
     settings: &Settings,
-) -> Result<(lm::Fit, Vec<bool>), EstimateError> {
+) -> Result<(lm::Fit, Vec<bool>, Option<MlObjective<'a, M>>), EstimateError> {
     let sensors = sensor_outputs(model);
     let n = base.time.len();
     for _ in 0..robust::MAX_ROUNDS {
-        let gated = base.without_readings(&flags, sensors);
-        let nis = MlObjective::new(model, &gated, settings.mode, settings.sensitivities)
-            .prediction_nis(&fit.theta, &base.measurements, sensors)?;
+        let nis = match fitted.as_mut() {
+            Some(obj) => obj.prediction_nis(&fit.theta, &base.measurements, sensors)?,
+            None => {
+                let gated = base.without_readings(&flags, sensors);
+                MlObjective::new(model, &gated, settings.mode, settings.sensitivities)
+                    .prediction_nis(&fit.theta, &base.measurements, sensors)?
+            }
+        };
         let new = robust::flag(&nis);
         let count = new.iter().filter(|f| **f).count();
         if new == flags || count as f64 > robust::MAX_FLAGGED * n as f64 {
             break;
         }
         flags = new;
+        // Its storage is as large as the refit's: freed before that starts.
+        fitted = None;
         let gated = base.without_readings(&flags, sensors);
         let (refined, _) = minimize(model, &gated, &fit.theta, settings)?;
         fit = chain(fit, refined, base.theta0.len());
     }
-    Ok((fit, flags))
+    Ok((fit, flags, fitted))
 }
 
 /// The measured outputs of `model` (a bit set): every output but the pseudo attitude's.
@@ -277,7 +302,15 @@ pub(super) fn finish<M: Model + ?Sized>(
         unexplained,
         ..
     } = kept;
-    let cr = fit.cramer_rao(&gated.bounds, &settings.cramer_rao);
+    let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
+    let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
+        Some(cr) => {
+            let cov = covariance_or_zero(&cr, fit.theta.len());
+            let trajectory = obj.trajectory(&fit.theta, &cov)?;
+            (cr, trajectory)
+        }
+        None => obj.bounds_and_trajectory(&fit.theta, &gated.bounds, &settings.cramer_rao)?,
+    };
     let n = fit.theta.len();
     let at_bound = gated.bounds.at_bound(&fit.theta);
     let (sigma, relative_sigma, correlated) = match &cr {
@@ -291,16 +324,6 @@ pub(super) fn finish<M: Model + ?Sized>(
         }
         Err(_) => (vec![None; n], vec![None; n], vec![false; n]),
     };
-    let cov: Vec<f64> = match &cr {
-        Ok(c) => c
-            .covariance
-            .iter()
-            .map(|v| if v.is_finite() { *v } else { 0.0 })
-            .collect(),
-        Err(_) => vec![0.0; n * n],
-    };
-    let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
-    let trajectory = obj.trajectory(&fit.theta, &cov)?;
     let mut warnings = setup.warnings.clone();
     warnings.extend(start_notes);
     if !disturbances.is_empty() {

@@ -26,6 +26,9 @@ use crate::smoother::linalg::cholesky;
 use crate::smoother::{Estimate, Smoother, SmootherError};
 
 mod diagnostics;
+mod gram;
+
+use gram::Gram;
 
 /// `b ← L⁻¹ b` for the columns of the row-major matrix `b` of `cols` columns and its first
 /// `b.len() / cols ≤ m` rows (`L` is `m × m`; fewer rows solve for the leading part only, which
@@ -226,7 +229,8 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         )
     }
 
-    /// Gradient and information at θ (computed unless already at θ); `None` if a run failed.
+    /// Gradient and information at θ, the inputs' white-noise terms included (computed unless
+    /// already at θ); `None` if a run failed.
     fn derivatives_at(&mut self, theta: &[f64]) -> Option<(Vec<f64>, Vec<f64>)> {
         if let Some((at, g, h)) = &self.derivatives
             && at == theta
@@ -234,47 +238,61 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             return Some((g.clone(), h.clone()));
         }
         self.derivatives = None;
+        let (grad, info) = self.derivatives_pass(theta, None)?;
+        self.derivatives = Some((theta.to_vec(), grad.clone(), info.clone()));
+        Some((grad, info))
+    }
+
+    /// One sensitivity pass at θ for the gradient and information, which `then` (if any)
+    /// receives as soon as they are complete, and then the smoothed states' sensitivities of the
+    /// same pass. `None` if a run failed.
+    pub(super) fn derivatives_pass(
+        &mut self,
+        theta: &[f64],
+        then: Option<&mut dyn AfterDerivatives>,
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
         self.run_and_base_at(theta).ok()?;
         let nt = self.ctx.n_theta();
+        let mut white = (vec![0.0; nt], vec![0.0; nt * nt]);
+        self.white_noise(theta, Some((&mut white.0, &mut white.1)));
         let mut scratch = std::mem::take(&mut self.scratch);
         let base = std::mem::take(&mut self.base);
-        let mut acc = CostDerivatives {
-            pem: self.mode == CostMode::Pem,
-            groups: &self.groups,
-            group_of: &self.group_of,
-            base: &base,
-            ny: self.ctx.ny(),
-            nt,
-            grad: vec![0.0; nt],
-            info: vec![0.0; nt * nt],
-            failed: false,
-            scratch: &mut scratch,
+        let states = then.is_some();
+        let mut pass = DerivativesPass {
+            cost: CostDerivatives {
+                pem: self.mode == CostMode::Pem,
+                groups: &self.groups,
+                group_of: &self.group_of,
+                base: &base,
+                ny: self.ctx.ny(),
+                nt,
+                grad: vec![0.0; nt],
+                info: vec![0.0; nt * nt],
+                failed: false,
+                scratch: &mut scratch,
+                gram: Gram::new(nt),
+            },
+            white,
+            then,
+            done: false,
         };
-        let ok = self
+        let ran = self
             .engine
             .compute(
                 &self.ctx,
                 theta,
                 &base,
                 self.smoother.estimate(),
-                false,
-                &mut acc,
+                states,
+                &mut pass,
             )
-            .is_ok()
-            && !acc.failed;
-        let (grad, mut info) = (acc.grad, acc.info);
+            .is_ok();
+        pass.complete();
+        let ok = ran && !pass.cost.failed;
+        let (grad, info) = (pass.cost.grad, pass.cost.info);
         self.scratch = scratch;
         self.base = base;
-        if !ok {
-            return None;
-        }
-        for i in 0..nt {
-            for j in 0..i {
-                info[j * nt + i] = info[i * nt + j];
-            }
-        }
-        self.derivatives = Some((theta.to_vec(), grad.clone(), info.clone()));
-        Some((grad, info))
+        ok.then_some((grad, info))
     }
 
     /// The inputs' own white-noise terms at θ ([`super::noise::WhiteNoiseTerms`]; `pem` only):
@@ -433,20 +451,6 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
     }
 }
 
-/// `h += α v vᵀ` on the lower triangle of the `n × n` row-major `h` (`n = v.len()`).
-fn add_outer(h: &mut [f64], v: &[f64], alpha: f64) {
-    let n = v.len();
-    for (i, vi) in v.iter().enumerate() {
-        let s = alpha * vi;
-        if s == 0.0 {
-            continue;
-        }
-        for (hij, vj) in h[i * n..i * n + i + 1].iter_mut().zip(v) {
-            *hij += s * vj;
-        }
-    }
-}
-
 /// Accumulates the gradient and the information of the cost (see the module docs) sample by
 /// sample, so that no sensitivity array over all samples is needed.
 struct CostDerivatives<'g> {
@@ -457,11 +461,12 @@ struct CostDerivatives<'g> {
     ny: usize,
     nt: usize,
     grad: Vec<f64>,
-    /// Lower triangle.
+    /// Both triangles, once `gram` is flushed into it.
     info: Vec<f64>,
     /// Some `S_k` was not positive definite.
     failed: bool,
     scratch: &'g mut Scratch,
+    gram: Gram,
 }
 
 impl Visit for CostDerivatives<'_> {
@@ -488,13 +493,15 @@ impl Visit for CostDerivatives<'_> {
         let e = &mut e[..m];
         e.copy_from_slice(&self.base.res[k * ny..k * ny + m]);
         solve_lower(l, m, e, 1);
+        let rows = if self.pem { m + m * (m + 1) / 2 } else { m };
+        self.gram.reserve(rows, &mut self.info);
         // Whitened sensitivities jw = L⁻¹ J (m × nt): ∇ += jwᵀ e, H += jwᵀ jw.
         let jw = &mut jw[..m * nt];
         jw.copy_from_slice(dres);
         solve_lower(l, m, jw, nt);
         for r in 0..m {
             let row = &jw[r * nt..(r + 1) * nt];
-            add_outer(&mut self.info, row, 1.0);
+            self.gram.push(row, 1.0);
             for (g, v) in self.grad.iter_mut().zip(row) {
                 *g += v * e[r];
             }
@@ -513,8 +520,12 @@ impl Visit for CostDerivatives<'_> {
                 for c in 0..=r {
                     let row = &w[(r * m + c) * nt..(r * m + c + 1) * nt];
                     // Ŝ is symmetric: the (c, r) entry adds the same product.
-                    let weight = if c == r { 0.5 } else { 1.0 };
-                    add_outer(&mut self.info, row, weight);
+                    let (weight, scale) = if c == r {
+                        (0.5, std::f64::consts::FRAC_1_SQRT_2)
+                    } else {
+                        (1.0, 1.0)
+                    };
+                    self.gram.push(row, scale);
                     let q = e[r] * e[c] * 2.0 * weight;
                     let t = if c == r { 1.0 } else { 0.0 };
                     for (g, v) in self.grad.iter_mut().zip(row) {
@@ -526,6 +537,76 @@ impl Visit for CostDerivatives<'_> {
     }
 
     fn state(&mut self, _k: usize, _dxs: &[f64]) {}
+}
+
+/// What follows the cost's derivatives in a [`MlObjective::derivatives_pass`]: the Cramér-Rao
+/// bounds and the achievable σ of the states, which need the information first.
+pub(super) trait AfterDerivatives {
+    /// The gradient and the information (both triangles), or `None` if they failed; called once,
+    /// before any [`AfterDerivatives::state`].
+    fn derivatives(&mut self, derivatives: Option<(&[f64], &[f64])>);
+    /// `∂x^s_k/∂θ` (`nx × nθ`) of every sample.
+    fn state(&mut self, k: usize, dxs: &[f64]);
+}
+
+/// The cost's derivatives of one pass, completed when the forward pass ends (the exact engine
+/// visits every residual before the first state) or, for an engine that interleaves them, at
+/// the end.
+struct DerivativesPass<'g, 't> {
+    cost: CostDerivatives<'g>,
+    /// The inputs' white-noise terms: gradient and information.
+    white: (Vec<f64>, Vec<f64>),
+    then: Option<&'t mut dyn AfterDerivatives>,
+    done: bool,
+}
+
+impl DerivativesPass<'_, '_> {
+    /// Adds the buffered information and the white-noise terms, makes the information exactly
+    /// symmetric from its lower triangle, and hands both on.
+    fn complete(&mut self) {
+        if self.done {
+            return;
+        }
+        self.done = true;
+        let c = &mut self.cost;
+        let nt = c.nt;
+        c.gram.flush(&mut c.info);
+        for i in 0..nt {
+            for j in 0..i {
+                c.info[j * nt + i] = c.info[i * nt + j];
+            }
+        }
+        for (v, w) in c.grad.iter_mut().zip(&self.white.0) {
+            *v += w;
+        }
+        for (v, w) in c.info.iter_mut().zip(&self.white.1) {
+            *v += w;
+        }
+        if let Some(then) = self.then.as_mut() {
+            then.derivatives((!c.failed).then_some((&c.grad, &c.info)));
+        }
+    }
+}
+
+impl Visit for DerivativesPass<'_, '_> {
+    fn residual(&mut self, k: usize, dres: &[f64], dcov: &[f64]) {
+        debug_assert!(
+            !self.done,
+            "a residual visited after the derivatives were completed"
+        );
+        self.cost.residual(k, dres, dcov);
+    }
+
+    fn forward_done(&mut self) {
+        self.complete();
+    }
+
+    fn state(&mut self, k: usize, dxs: &[f64]) {
+        self.complete();
+        if let Some(then) = self.then.as_mut() {
+            then.state(k, dxs);
+        }
+    }
 }
 
 /// Every sensitivity of one θ, sample-major with the direction innermost (tests).
@@ -583,10 +664,7 @@ impl<M: Model + ?Sized> Objective for MlObjective<'_, M> {
             return Ok(Evaluation::cost_only(cost));
         }
         Ok(match self.derivatives_at(theta) {
-            Some((mut g, mut h)) => {
-                self.white_noise(theta, Some((&mut g, &mut h)));
-                Evaluation::with_derivatives(cost, g, h)
-            }
+            Some((g, h)) => Evaluation::with_derivatives(cost, g, h),
             None => Evaluation::with_derivatives(cost, vec![f64::NAN; nt], vec![f64::NAN; nt * nt]),
         })
     }

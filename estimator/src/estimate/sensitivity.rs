@@ -167,6 +167,9 @@ pub(crate) trait Visit {
     /// and, with [`Context::with_cov`], `∂S_k/∂θ` (`m_k × m_k × nθ`, direction innermost;
     /// otherwise empty).
     fn residual(&mut self, k: usize, dres: &[f64], dcov: &[f64]);
+    /// Every residual has been visited and no state yet (the exact engine's forward pass has
+    /// ended).
+    fn forward_done(&mut self) {}
     /// `∂x^s_k/∂θ` (`nx × nθ`), for every sample when asked for.
     fn state(&mut self, k: usize, dxs: &[f64]);
 }
@@ -207,6 +210,12 @@ impl TangentVisitor for Route<'_> {
         if self.kind == ResidualKind::Innovation {
             self.visit
                 .residual(k, dnu, if self.with_cov { ds } else { &[] });
+        }
+    }
+
+    fn forward_done(&mut self) {
+        if self.kind == ResidualKind::Innovation {
+            self.visit.forward_done();
         }
     }
 

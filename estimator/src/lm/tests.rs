@@ -302,7 +302,7 @@ fn bound_inside_truth_stops_at_bound() {
     assert!(fit.converged, "{:?}", fit.status);
     assert!((fit.theta[2] - 0.3).abs() < 1e-9, "{:?}", fit.theta);
     // KKT: the cost still wants c to grow.
-    assert!(fit.gradient[2] < 0.0);
+    assert!(fit.gradient.as_ref().expect("final derivatives")[2] < 0.0);
     assert_monotone(&fit);
 
     // Constrained optimum of (a, b) with c held at 0.3.
@@ -337,6 +337,7 @@ fn bound_inside_truth_stops_at_bound() {
 
     let cr = fit
         .cramer_rao(&bounds, &CramerRaoSettings::default())
+        .expect("final derivatives")
         .unwrap();
     assert_eq!(cr.at_bound, vec![false, false, true]);
     assert!(cr.sigma[2].is_none() && cr.sigma[0].is_some() && cr.sigma[1].is_some());
@@ -388,6 +389,7 @@ fn cramer_rao_linear_least_squares_matches_closed_form() {
     }
     let cr = fit
         .cramer_rao(&Bounds::unbounded(3), &CramerRaoSettings::default())
+        .expect("final derivatives")
         .unwrap();
     let expected = xtx_inv * (sigma * sigma);
     for i in 0..3 {
@@ -415,7 +417,7 @@ fn cramer_rao_linear_least_squares_matches_closed_form() {
     // σ relative to θ = 0 is undefined.
     let cr0 = cramer_rao(
         &[0.0, 1.0, 1.0],
-        &fit.information,
+        fit.information.as_ref().expect("final derivatives"),
         &[false; 3],
         &Default::default(),
     )
@@ -437,6 +439,7 @@ fn cramer_rao_flags_nearly_collinear_columns() {
     .unwrap();
     let cr = fit
         .cramer_rao(&Bounds::unbounded(3), &CramerRaoSettings::default())
+        .expect("final derivatives")
         .unwrap();
     assert_eq!(cr.correlated_pairs.len(), 1, "{:?}", cr.correlated_pairs);
     let pair = cr.correlated_pairs[0];

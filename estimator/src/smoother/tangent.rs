@@ -64,6 +64,8 @@ pub(crate) trait TangentVisitor {
     /// Forward pass, samples with observations in increasing order: `∂ν_k/∂θ` (`m_k × nθ`) and
     /// `∂S_k/∂θ` (`m_k × m_k × nθ`).
     fn innovation(&mut self, k: usize, dnu: &[f64], ds: &[f64]);
+    /// The forward pass has ended: every innovation has been visited.
+    fn forward_done(&mut self) {}
     /// Backward pass, every sample in decreasing order: `∂x^s_k/∂θ` (`nx × nθ`) and the
     /// derivative of the smoothed residual `z_k − ŷ^s_k` on the observed rows (`m_k × nθ`).
     fn smoothed(&mut self, k: usize, dxs: &[f64], dres: &[f64]);
@@ -340,6 +342,7 @@ impl Tangent {
                 .map_err(|what| SmootherError::NonFinite { what, k, t })?;
             self.predict(est, k, class, pr.noise_directions, backward);
         }
+        visit.forward_done();
         if backward {
             self.backward(model, pr, est, visit)?;
         }

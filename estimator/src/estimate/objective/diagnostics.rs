@@ -5,6 +5,7 @@
 use telemark_models::{Model, Point};
 
 use super::*;
+use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// Per class (`class_of[k]` below `classes`): `(Σ_k ν_kᵀ S_k⁻¹ ν_k, Σ_k m_k)` at θ over the
@@ -165,20 +166,45 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         Ok((count > 0).then(|| sum / count as f64))
     }
 
-    /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each.
-    #[allow(clippy::type_complexity)]
+    /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each,
+    /// for the parameters' covariance `cov`.
     pub fn trajectory(&mut self, theta: &[f64], cov: &[f64]) -> Result<Trajectory, EstimateError> {
-        let nt = self.ctx.n_theta();
+        let mut spread = Spread::new(&self.ctx, cov.to_vec());
+        let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
+        self.assemble(theta, spread.extra, have_sens)
+    }
+
+    /// The Cramér-Rao bounds at θ and the trajectory with the covariance they give, from one
+    /// sensitivity pass: its forward part gives the information, its backward part the states'
+    /// sensitivities. `pem` with exact sensitivities only (see [`AfterDerivatives`]).
+    pub fn bounds_and_trajectory(
+        &mut self,
+        theta: &[f64],
+        bounds: &Bounds,
+        settings: &CramerRaoSettings,
+    ) -> Result<(Result<CramerRao, CramerRaoError>, Trajectory), EstimateError> {
+        let mut then = BoundsThenSpread {
+            theta,
+            at_bound: bounds.at_bound(theta),
+            settings,
+            cramer_rao: None,
+            spread: Spread::new(&self.ctx, Vec::new()),
+        };
+        let have_sens = self.derivatives_pass(theta, Some(&mut then)).is_some();
+        let cramer_rao = then.cramer_rao.unwrap_or(Err(CramerRaoError::NonFinite));
+        let trajectory = self.assemble(theta, then.spread.extra, have_sens)?;
+        Ok((cramer_rao, trajectory))
+    }
+
+    /// The trajectory at θ from `J C Jᵀ` of every sample (`extra`, `N × nx × nx`).
+    fn assemble(
+        &mut self,
+        theta: &[f64],
+        extra: Vec<f64>,
+        have_sens: bool,
+    ) -> Result<Trajectory, EstimateError> {
         let n = self.ctx.n();
         let (nx, nu, ny) = (self.ctx.setup.nx, self.ctx.model.nu(), self.ctx.ny());
-        let mut spread = Spread {
-            cov,
-            nt,
-            nx,
-            extra: vec![0.0; n * nx * nx],
-            cj: vec![0.0; nx * nt],
-        };
-        let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
         let model = self.ctx.model;
         let setup = self.ctx.setup;
         let est = self.run_at(theta)?;
@@ -187,7 +213,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             states: vec![0.0; n * nx],
             state_std: vec![0.0; n * nx],
             achievable_std: vec![0.0; n * nx],
-            achievable_cov: std::mem::take(&mut spread.extra),
+            achievable_cov: extra,
             outputs: vec![0.0; n * ny],
             output_std: vec![0.0; n * ny],
         };
@@ -228,8 +254,9 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
 }
 
 /// `diag(J_k C J_kᵀ)` of the smoothed states: the spread the parameters' covariance `C` adds.
-struct Spread<'c> {
-    cov: &'c [f64],
+struct Spread {
+    /// `C`, `nθ × nθ` (empty until known).
+    cov: Vec<f64>,
     nt: usize,
     nx: usize,
     /// `J_k C J_kᵀ`, `N × nx × nx`.
@@ -238,7 +265,20 @@ struct Spread<'c> {
     cj: Vec<f64>,
 }
 
-impl Visit for Spread<'_> {
+impl Spread {
+    fn new<M: Model + ?Sized>(ctx: &Context<M>, cov: Vec<f64>) -> Self {
+        let (nt, nx) = (ctx.n_theta(), ctx.setup.nx);
+        Self {
+            cov,
+            nt,
+            nx,
+            extra: vec![0.0; ctx.n() * nx * nx],
+            cj: vec![0.0; nx * nt],
+        }
+    }
+}
+
+impl Visit for Spread {
     fn residual(&mut self, _k: usize, _dres: &[f64], _dcov: &[f64]) {}
 
     fn state(&mut self, k: usize, dxs: &[f64]) {
@@ -256,6 +296,34 @@ impl Visit for Spread<'_> {
                 self.extra[(k * nx + s) * nx + r] = j.iter().zip(cj).map(|(a, b)| a * b).sum();
             }
         }
+    }
+}
+
+/// The Cramér-Rao bounds from the information of a pass, then the spread of its states with
+/// the covariance they give (zero where a bound is not finite, as for the fit's own bounds).
+struct BoundsThenSpread<'a> {
+    theta: &'a [f64],
+    at_bound: Vec<bool>,
+    settings: &'a CramerRaoSettings,
+    cramer_rao: Option<Result<CramerRao, CramerRaoError>>,
+    spread: Spread,
+}
+
+impl AfterDerivatives for BoundsThenSpread<'_> {
+    fn derivatives(&mut self, derivatives: Option<(&[f64], &[f64])>) {
+        let nt = self.theta.len();
+        let cr = match derivatives {
+            Some((_, information)) => {
+                crate::lm::cramer_rao(self.theta, information, &self.at_bound, self.settings)
+            }
+            None => Err(CramerRaoError::NonFinite),
+        };
+        self.spread.cov = crate::estimate::covariance_or_zero(&cr, nt);
+        self.cramer_rao = Some(cr);
+    }
+
+    fn state(&mut self, k: usize, dxs: &[f64]) {
+        self.spread.state(k, dxs);
     }
 }
 
