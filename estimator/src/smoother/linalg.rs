@@ -108,7 +108,11 @@ fn rows_times<const K: usize>(
             None => ai[l],
         });
         let (c4, tail) = ci.as_chunks_mut::<4>();
-        for (q, cq) in c4.iter_mut().enumerate() {
+        // Indexing by `q < quads` into slices of exactly `quads` blocks lets the bounds checks
+        // go.
+        let c4 = &mut c4[..quads];
+        for q in 0..quads {
+            let cq = &mut c4[q];
             let mut acc = match accumulate {
                 Some(_) => *cq,
                 None => [0.0; 4],
