@@ -233,10 +233,17 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
             eprintln!("{note}");
         }
     };
-    let done: Vec<Done> = pool.install(|| {
-        chosen
-            .par_iter()
-            .map(|r| {
+    // Longest recordings first (by file size), each taken by whichever worker is free: no
+    // long recording is left to run alone at the end while the other cores idle.
+    let mut order: Vec<usize> = (0..chosen.len()).collect();
+    let size = |i: usize| std::fs::metadata(&chosen[i].file).map_or(0, |m| m.len());
+    order.sort_by_cached_key(|&i| std::cmp::Reverse(size(i)));
+    let mut done: Vec<(usize, Done)> = pool.install(|| {
+        order
+            .into_iter()
+            .par_bridge()
+            .map(|i| {
+                let r = chosen[i];
                 let dir = out.join(&r.id);
                 let resumed = opts.resume.then(|| {
                     let current = read_sources(&r.file, r.phases.as_deref(), &estimate_opts);
@@ -269,11 +276,12 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
                 };
                 bar.set_message(r.id.clone());
                 bar.inc(1);
-                done
+                (i, done)
             })
             .collect()
     });
     bar.finish_and_clear();
+    done.sort_by_key(|(i, _)| *i);
 
     let mut outcome = BatchOutcome {
         camp: camp.clone(),
@@ -285,7 +293,7 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         summary_path: out.join(summary_name(opts.shard)),
         analysis: None,
     };
-    for (r, d) in chosen.iter().zip(done) {
+    for (r, (_, d)) in chosen.iter().zip(done) {
         match d.resumed {
             Some(None) => outcome.skipped += 1,
             Some(Some(why)) => outcome.rerun.push((r.id.clone(), why)),
