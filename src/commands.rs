@@ -32,18 +32,21 @@ mod batch;
 mod demo;
 mod estimate;
 mod orientation;
+mod plan;
 pub mod score;
 
 pub use batch::{BatchOptions, Shard, batch};
 pub use demo::{DemoOptions, demo};
 pub use estimate::{
     DetectedJump, EstimateOptions, Estimated, JumpOutcome, MODEL, Outcome,
-    SINGULAR_PITCH_MARGIN_DEG, detect_jumps, estimate_recording, parse_bound, parse_cost,
-    parse_sensitivities,
+    SINGULAR_PITCH_MARGIN_DEG, Sources, detect_jumps, estimate_recording, estimate_sources,
+    parse_bound, parse_cost, parse_sensitivities, sources_with,
 };
 
 pub use orientation::{
-    DEFAULT_MODEL, OrientationOptions, Oriented, estimate_orientation, model_by_name,
+    DEFAULT_MODEL, OrientationOptions, Oriented, estimate_orientation, estimate_orientation_of,
+    model_by_name,
 };
+pub use plan::{EstimateArgs, Plan};
 
 pub use crate::formats::output::PARAMETERS;

@@ -246,16 +246,13 @@ struct NoiseArgs {
 }
 
 impl NoiseArgs {
-    fn settings(&self) -> Result<telemark_estimator::estimate::NoiseSettings> {
-        let options = telemark::formats::noise::NoiseOptions {
-            mode: self.noise.clone(),
-            gyro: self.gyro_noise.clone(),
-            mag: self.mag_noise.clone(),
-            pseudo_deg: self.pseudo_noise_deg.clone(),
-        };
-        options
-            .settings_spelled(telemark::formats::noise::Spelling::CommandLine)
-            .map_err(anyhow::Error::msg)
+    fn options(self) -> telemark::formats::noise::NoiseOptions {
+        telemark::formats::noise::NoiseOptions {
+            mode: self.noise,
+            gyro: self.gyro_noise,
+            mag: self.mag_noise,
+            pseudo_deg: self.pseudo_noise_deg,
+        }
     }
 }
 
@@ -646,60 +643,29 @@ fn run(cli: Cli) -> Result<()> {
             noise,
             max_gap,
         } => {
-            use telemark::commands::{
-                EstimateOptions, Outcome, estimate_recording, parse_bound, parse_cost,
-                parse_sensitivities,
-            };
-            use telemark::formats::field::{parse_date, parse_mag_override};
-            use telemark::formats::hill::resolve_hill;
-            use telemark::formats::recording::Units;
-            // Argument mistakes first, before any file is read.
-            let sensitivities = parse_sensitivities(&sensitivities)?;
-            let units = Units {
-                gyro: gyro_unit.parse()?,
-                mag: mag_unit.parse()?,
-            };
-            let Some(hill) = hill else {
-                if phases.is_some() || date.is_some() || mag_ref_ut.is_some() || !bounds.is_empty()
-                {
-                    bail!(
-                        "--phases, --date, --mag-ref-ut and --bounds belong to a jump: give \
-                         --hill too, or leave them out for a recording without a hill"
-                    );
-                }
-                let opts = telemark::commands::OrientationOptions {
-                    model: model.unwrap_or_else(|| telemark::commands::DEFAULT_MODEL.to_owned()),
-                    units,
-                    cost: parse_cost(&cost)?,
-                    sensitivities,
-                    max_iterations,
-                    noise: noise.settings()?,
-                    max_gap: telemark::formats::recording::check_max_gap(max_gap)
-                        .map_err(|e| anyhow::anyhow!("--max-gap: {e}"))?,
-                };
-                let o = telemark::commands::estimate_orientation(&recording, &opts, &out)?;
-                report_orientation(&recording, &o, &out);
-                return Ok(());
-            };
-            let Some(date) = date else {
-                bail!("--date is needed with --hill, for the World Magnetic Model");
-            };
-            let opts = EstimateOptions {
-                model: model.unwrap_or_else(|| telemark::commands::MODEL.to_owned()),
-                hill: resolve_hill(&hill)?,
-                date: parse_date(&date)?,
-                mag_ref_ned_ut: mag_ref_ut.as_deref().map(parse_mag_override).transpose()?,
-                units,
-                cost: parse_cost(&cost)?,
+            use telemark::commands::{EstimateArgs, Outcome, Plan, estimate_recording};
+            let args = EstimateArgs {
+                hill,
+                model,
+                phases: phases.is_some(),
+                date,
+                mag_ref_ut,
+                cost,
                 sensitivities,
-                bounds: bounds
-                    .iter()
-                    .map(|b| parse_bound(b))
-                    .collect::<Result<_>>()?,
+                bounds,
+                gyro_unit,
+                mag_unit,
                 max_iterations,
-                noise: noise.settings()?,
-                max_gap: telemark::formats::recording::check_max_gap(max_gap)
-                    .map_err(|e| anyhow::anyhow!("--max-gap: {e}"))?,
+                noise: noise.options(),
+                max_gap,
+            };
+            let opts = match args.plan(telemark::formats::noise::Spelling::CommandLine)? {
+                Plan::Jump(opts) => opts,
+                Plan::Orientation(opts) => {
+                    let o = telemark::commands::estimate_orientation(&recording, &opts, &out)?;
+                    report_orientation(&recording, &o, &out);
+                    return Ok(());
+                }
             };
             match estimate_recording(&recording, phases.as_deref(), &opts, &out)? {
                 Outcome::Single(e) => report_estimate(&recording, None, &e, &out),

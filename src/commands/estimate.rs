@@ -31,8 +31,8 @@ use params::{noise_columns, noise_unit, other_parameters, params_json, the_twelv
 mod sources;
 mod words;
 
-pub use sources::read_sources;
 use sources::truth_path;
+pub use sources::{Sources, read_sources, sources_with};
 use words::{step_outcome, verdict};
 
 /// The model every command estimates with.
@@ -92,6 +92,8 @@ pub struct Estimated {
     pub consistent: bool,
     /// Warnings of the run (also in `params.json`'s log).
     pub warnings: Vec<String>,
+    /// The rows of `attitude.csv`.
+    pub attitude: Vec<AttitudeRow>,
 }
 
 /// `paper`, `fem` or `pem`.
@@ -372,8 +374,21 @@ pub fn estimate_recording(
     opts: &EstimateOptions,
     out_dir: &Path,
 ) -> Result<Outcome> {
-    let model = super::orientation::model_by_name(&opts.model)?;
+    super::orientation::model_by_name(&opts.model)?;
     let sources = read_sources(recording, phases, opts)?;
+    estimate_sources(recording, phases, sources, opts, out_dir)
+}
+
+/// As [`estimate_recording`], from inputs already read ([`read_sources`], or [`sources_with`]
+/// for a recording held in memory, named `recording` in messages and outputs).
+pub fn estimate_sources(
+    recording: &Path,
+    phases: Option<&Path>,
+    sources: Sources,
+    opts: &EstimateOptions,
+    out_dir: &Path,
+) -> Result<Outcome> {
+    let model = super::orientation::model_by_name(&opts.model)?;
     let rec = parse_recording_with_gaps(recording, &sources.recording, opts.units, opts.max_gap)?;
     let mut jumps = match (phases, &sources.phases) {
         (Some(path), Some(bytes)) => {
@@ -570,6 +585,7 @@ fn estimate_jump(
         noise,
         consistent: r.consistency.all_within(),
         warnings,
+        attitude: rows,
     })
 }
 

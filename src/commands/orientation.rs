@@ -28,7 +28,7 @@ use super::estimate::{
     Attitude, attitude_of, disturbance_spans, noise_parameters, params_with, robustness_reports,
 };
 use crate::formats::output::{
-    Parameter, Params, Status, write_atomic, write_attitude, write_params,
+    AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
 use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
@@ -58,6 +58,8 @@ pub struct Oriented {
     /// Rest windows found, s.
     pub rest: Vec<(f64, f64)>,
     pub warnings: Vec<String>,
+    /// The rows of `attitude.csv`.
+    pub attitude: Vec<AttitudeRow>,
 }
 
 /// The recording's channels under the names a model's inputs and outputs use. With
@@ -137,9 +139,21 @@ pub fn estimate_orientation(
     opts: &OrientationOptions,
     out: &Path,
 ) -> Result<Oriented> {
-    let model = model_by_name(&opts.model)?;
+    model_by_name(&opts.model)?;
     let bytes = crate::formats::read_bytes(recording)?;
-    let rec = parse_recording_with_gaps(recording, &bytes, opts.units, opts.max_gap)?;
+    estimate_orientation_of(recording, &bytes, opts, out)
+}
+
+/// As [`estimate_orientation`], from the recording's bytes (a recording held in memory, as the
+/// Python package hands it over), named `recording` in messages.
+pub fn estimate_orientation_of(
+    recording: &Path,
+    bytes: &[u8],
+    opts: &OrientationOptions,
+    out: &Path,
+) -> Result<Oriented> {
+    let model = model_by_name(&opts.model)?;
+    let rec = parse_recording_with_gaps(recording, bytes, opts.units, opts.max_gap)?;
     let input = channels(&rec, true);
     let angles = check_model(model, &input, recording)?;
     let rest = rest_windows(&rec.time, &rec.gyro, &rec.acc, &RestSettings::default());
@@ -176,12 +190,13 @@ pub fn estimate_orientation(
     };
     let mut params = params_of(model, &r, opts, &warnings);
     robustness_reports(model, &r, &mut params);
-    write_outputs(out, model, (&rec, &input), &r, angles, &params, &rest)?;
+    let attitude = write_outputs(out, model, (&rec, &input), &r, angles, &params, &rest)?;
     Ok(Oriented {
         status,
         params,
         rest,
         warnings,
+        attitude,
     })
 }
 
@@ -303,7 +318,7 @@ fn write_outputs(
     angles: [usize; 3],
     params: &Params,
     rest: &[(f64, f64)],
-) -> Result<()> {
+) -> Result<Vec<AttitudeRow>> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create the output folder", out.display()))?;
     let Attitude {
@@ -343,7 +358,7 @@ fn write_outputs(
     write_params(&out.join("params.json"), params)?;
     std::fs::rename(&report_tmp, out.join("report.svg"))
         .with_context(|| format!("{}: cannot write report.svg", out.display()))?;
-    Ok(())
+    Ok(rows)
 }
 
 /// What `report.svg` shows of an orientation estimate: no phases and no pseudo attitude; the

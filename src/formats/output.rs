@@ -107,18 +107,26 @@ pub struct AttitudeRow {
     pub std_deg: [f64; 3],
 }
 
+impl AttitudeRow {
+    /// The row's values in the order of [`ATTITUDE_COLUMNS`], the quaternion unrounded (the
+    /// file prints it to 9 decimals): what the Python package returns as a table.
+    pub fn values(&self) -> [f64; 11] {
+        let [a, b, c] = self.angles_deg;
+        let [d, e, f] = self.std_deg;
+        let [qw, qx, qy, qz] = quaternion_of_euler(self.angles_deg.map(f64::to_radians));
+        [self.time_s, a, b, c, d, e, f, qw, qx, qy, qz]
+    }
+}
+
 /// Writes `attitude.csv`.
 pub fn write_attitude(path: &Path, rows: &[AttitudeRow]) -> Result<(), FormatError> {
     write_atomic(path, |w| {
         writeln!(w, "{}", ATTITUDE_COLUMNS.join(","))?;
         for r in rows {
-            let [a, b, c] = r.angles_deg;
-            let [d, e, f] = r.std_deg;
-            let [qw, qx, qy, qz] = quaternion_of_euler(r.angles_deg.map(f64::to_radians));
+            let [time_s, a, b, c, d, e, f, qw, qx, qy, qz] = r.values();
             writeln!(
                 w,
-                "{},{a},{b},{c},{d},{e},{f},{qw:.9},{qx:.9},{qy:.9},{qz:.9}",
-                r.time_s
+                "{time_s},{a},{b},{c},{d},{e},{f},{qw:.9},{qx:.9},{qy:.9},{qz:.9}"
             )?;
         }
         Ok(())

@@ -28,7 +28,17 @@ pub fn read_sources(
     phases: Option<&Path>,
     opts: &EstimateOptions,
 ) -> Result<Sources> {
-    let recording_bytes = read_bytes(recording)?;
+    sources_with(recording, read_bytes(recording)?, phases, opts)
+}
+
+/// As [`read_sources`], with the recording's bytes already in hand (a recording handed over in
+/// memory, as the Python package does, under the name `recording`).
+pub fn sources_with(
+    recording: &Path,
+    recording_bytes: Vec<u8>,
+    phases: Option<&Path>,
+    opts: &EstimateOptions,
+) -> Result<Sources> {
     let mut inputs = vec![InputFile::new("recording", recording, &recording_bytes)];
     let phases_bytes = match phases {
         Some(path) => {
