@@ -17,8 +17,8 @@ def plot_estimate(estimate, fig=None):
             "Estimate.plot() needs matplotlib: pip install 'telemark[plot]'"
         ) from e
     if fig is None:
-        fig = plt.figure(figsize=(10, 7), layout="constrained")
-    angles, sigma = fig.subplots(2, 1, height_ratios=(2, 1))
+        fig = plt.figure(figsize=(10, 9), layout="constrained")
+    angles, sigma, consistency = fig.subplots(3, 1, height_ratios=(2, 1, 1))
     a = estimate.attitude
     t = a["time_s"]
     for value, std in ANGLES:
@@ -45,5 +45,19 @@ def plot_estimate(estimate, fig=None):
     sigma.set_yscale("log")
     sigma.set_ylabel("σ: deg (initial attitude), relative (others)")
     sigma.set_title("(d) Cramér-Rao σ of the parameters")
+    _consistency(consistency, estimate.consistency)
     fig.suptitle(f"telemark estimate: {estimate.status} after {estimate.iterations} iterations")
     return fig
+
+
+def _consistency(ax, table):
+    """Panel (f): per noise class the mean normalised innovation squared as a dot on its band,
+    red outside it (the pseudo attitude normally lies below its band: its σ is a floor)."""
+    y = range(len(table))
+    ax.hlines(y, table["lower"], table["upper"], color="0.7", linewidth=6)
+    colours = ["tab:green" if w else "tab:red" for w in table["within"]]
+    ax.scatter(table["mean"], y, color=colours, zorder=3)
+    ax.set_yticks(y, table["class"])
+    ax.set_xscale("log")
+    ax.set_xlabel("mean normalised innovation squared per degree of freedom")
+    ax.set_title("(f) consistency: each class on its band")

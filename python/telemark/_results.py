@@ -113,9 +113,9 @@ class Estimate:
         return bool(self.params["consistency"]["within"])
 
     def plot(self, fig=None):
-        """The paper's Figure 2 panels that the results hold: (a) the angles with ±1σ and the
+        """The panels of report.svg that the results hold: (a) the angles with ±1σ and the
         take-off, (d) the Cramér-Rao σ of the parameters (degrees for the initial attitude,
-        relative for the sensor parameters). Needs matplotlib (``pip install
+        relative for the sensor parameters), (f) the consistency check. Needs matplotlib (``pip install
         telemark[plot]``). Returns the figure."""
         from ._plot import plot_estimate
 

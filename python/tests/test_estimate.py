@@ -149,7 +149,8 @@ def test_plot_draws_the_angles_and_the_sigma(estimated):
     matplotlib = pytest.importorskip("matplotlib")
     matplotlib.use("Agg")
     fig = estimated.plot()
-    angles, sigma = fig.axes
+    angles, sigma, consistency = fig.axes
     assert len(angles.lines) == 4  # roll, pitch, yaw, take-off
     assert np.array_equal(angles.lines[1].get_ydata(), estimated.attitude["pitch_deg"].to_numpy())
     assert len(sigma.patches) >= 12
+    assert [t.get_text() for t in consistency.get_yticklabels()] == estimated.consistency["class"].tolist()
