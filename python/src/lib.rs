@@ -96,12 +96,41 @@ fn field(text: &str) -> String {
     }
 }
 
-/// Columns of floats (numpy arrays, read without a copy) or of text, as CSV bytes.
-fn csv_of(names: &[String], columns: &[Bound<'_, PyAny>]) -> PyResult<Vec<u8>> {
-    enum Column<'py> {
-        Numbers(PyReadonlyArray1<'py, f64>),
-        Text(Vec<String>),
+/// A column of a table: numbers (a numpy array, read without a copy) or text.
+enum Column<'py> {
+    Numbers(PyReadonlyArray1<'py, f64>),
+    Text(Vec<String>),
+}
+
+impl Column<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Column::Numbers(a) => a.len(),
+            Column::Text(t) => t.len(),
+        }
     }
+
+    /// Appends the field of `row` (nothing past the column's end: an empty field, which the
+    /// parser reports like a file's).
+    fn write_field(&self, row: usize, csv: &mut String) {
+        use std::fmt::Write as _;
+        match self {
+            Column::Numbers(a) => {
+                if let Some(x) = a.as_array().get(row) {
+                    let _ = write!(csv, "{x}");
+                }
+            }
+            Column::Text(t) => {
+                if let Some(s) = t.get(row) {
+                    csv.push_str(&field(s));
+                }
+            }
+        }
+    }
+}
+
+/// Columns of floats or of text as CSV bytes, the floats in Rust's shortest round-trip form.
+fn csv_of(names: &[String], columns: &[Bound<'_, PyAny>]) -> PyResult<Vec<u8>> {
     let columns: Vec<Column> = columns
         .iter()
         .map(|c| match c.extract::<PyReadonlyArray1<f64>>() {
@@ -109,41 +138,15 @@ fn csv_of(names: &[String], columns: &[Bound<'_, PyAny>]) -> PyResult<Vec<u8>> {
             Err(_) => c.extract::<Vec<String>>().map(Column::Text),
         })
         .collect::<PyResult<_>>()?;
-    let rows = columns
-        .iter()
-        .map(|c| match c {
-            Column::Numbers(a) => a.len(),
-            Column::Text(t) => t.len(),
-        })
-        .max()
-        .unwrap_or(0);
+    let rows = columns.iter().map(Column::len).max().unwrap_or(0);
     let mut csv = names.iter().map(|n| field(n)).collect::<Vec<_>>().join(",");
     csv.push('\n');
-    let views: Vec<_> = columns
-        .iter()
-        .map(|c| match c {
-            Column::Numbers(a) => Some(a.as_array()),
-            Column::Text(_) => None,
-        })
-        .collect();
     for row in 0..rows {
-        for (i, (column, view)) in columns.iter().zip(&views).enumerate() {
+        for (i, column) in columns.iter().enumerate() {
             if i > 0 {
                 csv.push(',');
             }
-            match (column, view) {
-                (_, Some(v)) => {
-                    if let Some(x) = v.get(row) {
-                        csv.push_str(&x.to_string());
-                    }
-                }
-                (Column::Text(t), None) => {
-                    if let Some(s) = t.get(row) {
-                        csv.push_str(&field(s));
-                    }
-                }
-                (Column::Numbers(_), None) => unreachable!("every array has its view"),
-            }
+            column.write_field(row, &mut csv);
         }
         csv.push('\n');
     }
