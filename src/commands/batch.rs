@@ -314,10 +314,15 @@ fn estimate(r: &CampRecording, opts: &EstimateOptions, dir: &Path) -> Vec<BatchI
     let run = guarded(&r.file, || {
         estimate_recording(&r.file, r.phases.as_deref(), opts, dir)
     });
+    // The attitude rows are in the recording's attitude.csv by now; a camp of hundreds would
+    // otherwise hold every one of them until the summary is written.
     let item = |jump, result: Result<Estimated, String>| BatchItem {
         recording: r.clone(),
         jump,
-        result,
+        result: result.map(|e| Estimated {
+            attitude: Vec::new(),
+            ..e
+        }),
     };
     match run {
         Ok(Outcome::Single(e)) => vec![item(None, Ok(*e))],
