@@ -913,6 +913,39 @@ fn table(case: &Case, r: &MlEstimate) -> Table {
 /// (`pem` information) and the achievable attitude σ of the smoother run with the true θ
 /// (`P^s_k + J_k Cov(θ) J_kᵀ`), `N × nx`, with the noise of `settings` (estimated noise at its
 /// true σ).
+/// The one pass that gives the Cramér-Rao bounds and the trajectory (what `finish` uses) gives
+/// what the information of an evaluation and a separate trajectory pass give.
+#[test]
+fn bounds_and_trajectory_in_one_pass_equal_them_in_two() {
+    let case = Case::light(Side::Right, 4);
+    let setup = case.setup(&Settings::default());
+    let theta = case.truth_with_noise(&setup);
+    let settings = CramerRaoSettings::default();
+    let two = limit_at(&SkiEuler, &setup, &theta, &settings).expect("regular information");
+    let mut obj = MlObjective::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
+    let (cr, one) = obj
+        .bounds_and_trajectory(&theta, &setup.bounds, &settings)
+        .expect("the smoother runs");
+    let cr = cr.expect("regular information");
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
+    assert_eq!(cr.sigma.len(), theta.len());
+    for (a, b) in cr.sigma.iter().zip(&two.cramer_rao.sigma) {
+        match (a, b) {
+            (Some(a), Some(b)) => assert!(close(*a, *b), "{a} vs {b}"),
+            (a, b) => assert_eq!(a, b, "σ given by one and not the other"),
+        }
+    }
+    assert!(cr.sigma.iter().filter(|s| s.is_some()).count() >= 12);
+    for (a, b) in one
+        .achievable_std
+        .iter()
+        .zip(&two.achievable_std)
+        .chain(one.output_std.iter().zip(&two.output_std))
+    {
+        assert!(close(*a, *b), "{a} vs {b}");
+    }
+}
+
 fn limit(case: &Case, settings: &Settings) -> (Vec<f64>, Vec<f64>) {
     let setup = case.setup(settings);
     let truth = case.truth_with_noise(&setup);

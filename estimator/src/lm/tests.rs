@@ -150,6 +150,48 @@ fn rosenbrock_residuals_converge() {
     assert_monotone(&fit);
 }
 
+/// Without the final derivatives a run that converges on an accepted step is the same, one
+/// derivative evaluation shorter.
+#[test]
+fn skipping_the_final_derivatives_changes_nothing_else() {
+    // Converged by the cost's change after an accepted step, not by a tiny proposed step.
+    let keep = Settings {
+        decrease_tolerance: 1e-6,
+        step_tolerance: 0.0,
+        ..Settings::default()
+    };
+    let skip = Settings {
+        final_derivatives: false,
+        ..keep.clone()
+    };
+    let mut a = rosenbrock();
+    let with = minimize(&mut a, &[-1.2, 1.0], &Bounds::unbounded(2), &keep).unwrap();
+    assert_eq!(
+        with.status,
+        Status::Converged {
+            reason: ConvergenceReason::CostChange
+        }
+    );
+    let mut b = rosenbrock();
+    let without = minimize(&mut b, &[-1.2, 1.0], &Bounds::unbounded(2), &skip).unwrap();
+    assert!(with.converged && without.converged);
+    assert_eq!(with.theta, without.theta);
+    assert_eq!(with.cost, without.cost);
+    assert_eq!(with.iterations, without.iterations);
+    assert_eq!(with.status, without.status);
+    assert_eq!(
+        with.derivative_evaluations,
+        without.derivative_evaluations + 1
+    );
+    assert!(with.information.is_some() && with.gradient.is_some());
+    assert!(without.information.is_none() && without.gradient.is_none());
+    assert!(
+        without
+            .cramer_rao(&Bounds::unbounded(2), &CramerRaoSettings::default())
+            .is_none()
+    );
+}
+
 #[test]
 fn trial_derivatives_save_evaluations() {
     let settings = Settings {

@@ -145,12 +145,15 @@ fn rows_times_any(
     n: usize,
     accumulate: Option<f64>,
 ) {
-    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k.max(1))) {
+    if k == 0 {
+        if accumulate.is_none() {
+            c[..m * n].fill(0.0);
+        }
+        return;
+    }
+    for (ci, ai) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
         if accumulate.is_none() {
             ci.fill(0.0);
-        }
-        if k == 0 {
-            continue;
         }
         for (al, bl) in ai.iter().zip(b.chunks_exact(n)) {
             let s = accumulate.unwrap_or(1.0) * al;
@@ -312,5 +315,45 @@ mod tests {
         }
         let mut not_pd = [1.0, 2.0, 2.0, 1.0];
         assert!(cholesky(&mut not_pd, 2).is_none());
+    }
+
+    /// Against the textbook triple loop, in the order the kernels keep (terms in increasing
+    /// inner index): every inner dimension of the constant kernels and beyond, column counts
+    /// with and without a tail of fewer than four, zeros in `a`, both `mul` and `mul_add`.
+    #[test]
+    fn products_equal_the_triple_loop_bit_for_bit() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let v = (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            // A quarter of the entries zero, as in the structured Jacobians.
+            if state.is_multiple_of(4) { 0.0 } else { v }
+        };
+        for k in 0..=13 {
+            for n in [1, 3, 4, 7, 8, 12, 20, 61] {
+                let m = 3;
+                let a: Vec<f64> = (0..m * k).map(|_| next()).collect();
+                let b: Vec<f64> = (0..k * n).map(|_| next()).collect();
+                let c0: Vec<f64> = (0..m * n).map(|_| next()).collect();
+                let alpha = -0.75;
+                let (mut c, mut d) = (c0.clone(), c0.clone());
+                mul(&a, &b, &mut c, m, k, n);
+                mul_add(&a, &b, &mut d, m, k, n, alpha);
+                for i in 0..m {
+                    for j in 0..n {
+                        let (mut s, mut t) = (0.0, c0[i * n + j]);
+                        for l in 0..k {
+                            s += a[i * k + l] * b[l * n + j];
+                            t += alpha * a[i * k + l] * b[l * n + j];
+                        }
+                        let at = format!("k = {k}, n = {n}, ({i}, {j})");
+                        assert_eq!(c[i * n + j], s, "mul, {at}");
+                        assert_eq!(d[i * n + j], t, "mul_add, {at}");
+                    }
+                }
+            }
+        }
     }
 }
