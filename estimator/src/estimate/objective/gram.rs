@@ -2,10 +2,11 @@
 //!
 //! Each sample adds a few dozen rank-one terms of `nθ` entries (the whitened `∂ν_k` rows and,
 //! for `pem`, the whitened `∂S_k` entries), which one by one cost as many loop setups as
-//! multiplications. Rows are scaled by `√w_r`, buffered, and added as `Bᵀ B` by faer's kernel
-//! once the buffer is full.
+//! multiplications. Rows are scaled by `√w_r`, buffered, and added as `Bᵀ B` by a blocked
+//! matrix product (nalgebra's, which packs into buffers of its own size per call; faer's keeps a
+//! 1 GB thread-local buffer alive once it has run).
 
-use faer::{Accum, MatMut, MatRef, Par};
+use nalgebra::{DMatrixView, DMatrixViewMut};
 
 /// Rows buffered before they are added (a few hundred samples' worth).
 const CAPACITY_ROWS: usize = 1024;
@@ -53,9 +54,11 @@ impl Gram {
             return;
         }
         let nt = self.nt;
-        let b = MatRef::from_row_major_slice(&self.rows[..self.count * nt], self.count, nt);
-        let dst = MatMut::from_row_major_slice_mut(info, nt, nt);
-        faer::linalg::matmul::matmul(dst, Accum::Add, b.transpose(), b, 1.0, Par::Seq);
+        // The row-major `count × nt` rows are `Bᵀ` in nalgebra's column-major order; `Bᵀ B` is
+        // symmetric, so either order of `info` receives it.
+        let bt = DMatrixView::from_slice(&self.rows[..self.count * nt], nt, self.count);
+        let mut dst = DMatrixViewMut::from_slice(info, nt, nt);
+        dst.gemm(1.0, &bt, &bt.transpose(), 1.0);
         self.count = 0;
     }
 }
