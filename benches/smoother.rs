@@ -75,21 +75,24 @@ fn pass(c: &mut Criterion) {
     group.finish();
 }
 
+/// The operations of the model's generated function `name` (a call of `sin` or `cos` as 20).
+fn function_ops<M: Model>(model: &M, name: &str) -> f64 {
+    model
+        .functions()
+        .iter()
+        .find(|f| f.name == name)
+        .map_or(0.0, |f| {
+            let o = f.ops;
+            f64::from(o.adds + o.muls + o.divs + 20 * o.calls)
+        })
+}
+
 /// Floating-point operations (additions and multiplications, a division or a square root as
 /// one) per sample of one smoother pass as `Smoother::run` computes it, for `m` observed
 /// outputs on average; the model's own functions by their generated operation counts (a call of
 /// `sin` or `cos` as 20).
 fn pass_flops<M: Model>(model: &M, m: f64) -> f64 {
-    let ops = |name: &str| {
-        model
-            .functions()
-            .iter()
-            .find(|f| f.name == name)
-            .map_or(0.0, |f| {
-                let o = f.ops;
-                f64::from(o.adds + o.muls + o.divs + 20 * o.calls)
-            })
-    };
+    let ops = |name: &str| function_ops(model, name);
     let (nx, nu, np) = (model.nx() as f64, model.nu() as f64, model.np() as f64);
     let nz = nx + nu + np;
     // RK4 with its Jacobian [Φ Γ ∂x/∂p]: per stage the model (f and its Jacobians), the stage
@@ -128,16 +131,7 @@ fn pass_flops<M: Model>(model: &M, m: f64) -> f64 {
 /// `pem` cost's innovations and their covariances) as `Tangent::run` computes them, without the
 /// cost's own accumulation.
 fn tangent_flops<M: Model>(model: &M, m: f64, nt: f64) -> f64 {
-    let ops = |name: &str| {
-        model
-            .functions()
-            .iter()
-            .find(|f| f.name == name)
-            .map_or(0.0, |f| {
-                let o = f.ops;
-                f64::from(o.adds + o.muls + o.divs + 20 * o.calls)
-            })
-    };
+    let ops = |name: &str| function_ops(model, name);
     let (nx, nu, np) = (model.nx() as f64, model.nu() as f64, model.np() as f64);
     let nc = nx;
     // Update: Dν, DH, V = H DP, W = H P DH, DS, Dx⁺ (V w, P DHᵀw, K DS w, K Dν), K DH, B and
