@@ -330,6 +330,15 @@ pub fn generate_model(source: &str) -> Result<GeneratedModel, DefinitionError> {
             fn step(&self, at: &crate::Point, out: crate::StepOutputs) {
                 #module::step(at.x, at.u, at.p, at.c, out.f, out.g, out.dfdx, out.dfdu, out.dfdp, out.dgdx, out.dgdp)
             }
+            fn dynamics(&self, at: &crate::Point, out: crate::DynamicsOutputs) {
+                #module::dynamics(at.x, at.u, at.p, at.c, out.f, out.dfdx, out.dfdu, out.dfdp)
+            }
+            fn dynamics_second(&self, at: &crate::Point, out: crate::DynamicsOutputs, second: crate::SecondOutputs) {
+                #module::dynamics_second(
+                    at.x, at.u, at.p, at.c, out.f, out.dfdx, out.dfdu, out.dfdp,
+                    second.d2fdxdx, second.d2fdxdp, second.d2fdudx, second.d2fdudp,
+                )
+            }
             fn dfdx_dx_along(&self, at: &crate::Point, v: &[f64], out: &mut [f64]) {
                 #module::dfdx_dx_along(at.x, at.u, at.p, at.c, v, out)
             }

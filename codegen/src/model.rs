@@ -266,6 +266,23 @@ impl ModelGraph {
                 self.second_order(&dgdx, &p),
             ),
         ];
+        // The RK4 stages call f with its first derivatives (the filter) and with its second
+        // ones too (the sensitivity pass): one function each, sharing their subexpressions.
+        let dynamics: Vec<(&'static str, String, Vec<Id>)> = first
+            .iter()
+            .filter(|b| ["f", "dfdx", "dfdu", "dfdp"].contains(&b.0))
+            .map(|(n, w, e)| (*n, w.clone(), e.clone()))
+            .collect();
+        let dynamics_second: Vec<(&'static str, String, Vec<Id>)> = dynamics
+            .iter()
+            .cloned()
+            .chain(
+                second
+                    .iter()
+                    .filter(|b| b.0.starts_with("d2f"))
+                    .map(|(n, w, e)| (*n, w.clone(), e.clone())),
+            )
+            .collect();
         for (name, what, entries) in second {
             functions.push(self.function(
                 name,
@@ -285,6 +302,24 @@ impl ModelGraph {
             ),
             self.arguments(),
             first.iter().map(|(n, w, e)| (*n, w.clone(), e.clone())).collect(),
+        ));
+        functions.push(self.function(
+            "dynamics",
+            format!(
+                "`f` and its first derivatives of `{}` in one call, sharing subexpressions: what an RK4 stage of the filter needs.",
+                self.definition.name
+            ),
+            self.arguments(),
+            dynamics,
+        ));
+        functions.push(self.function(
+            "dynamics_second",
+            format!(
+                "`f` with its first and second derivatives of `{}` in one call, sharing subexpressions: what an RK4 stage of the sensitivity pass needs.",
+                self.definition.name
+            ),
+            self.arguments(),
+            dynamics_second,
         ));
         let along = self.dfdx_dx_along();
         let mut arguments = self.arguments();

@@ -62,7 +62,7 @@ mod tests;
 
 use std::f64::consts::{PI, TAU};
 
-use telemark_models::{Model, Point, StepOutputs};
+use telemark_models::{DynamicsOutputs, Model, Point};
 
 /// The largest number of model outputs supported (observation masks are `u64` bit sets).
 pub const MAX_OUTPUTS: usize = 64;
@@ -482,8 +482,6 @@ pub(crate) struct Interval<'a> {
 /// np)` row-major matrix `[Φ_k Γ_k ∂x_{k+1}/∂p]`.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Rk4 {
-    /// Evaluate the stages with [`Model::step`] rather than `f`, `dfdx`, `dfdu`, `dfdp`.
-    use_step: bool,
     nx: usize,
     nu: usize,
     np: usize,
@@ -493,9 +491,6 @@ pub(crate) struct Rk4 {
     dfdx: Vec<f64>,
     dfdu: Vec<f64>,
     dfdp: Vec<f64>,
-    g: Vec<f64>,
-    dgdx: Vec<f64>,
-    dgdp: Vec<f64>,
     ksum: Vec<f64>,
     kprev: Vec<f64>,
     ds: Vec<f64>,
@@ -513,50 +508,12 @@ const STAGE_ERRORS: [&str; 4] = [
     "model dynamics or Jacobians at RK4 stage 4",
 ];
 
-/// Whether one [`Model::step`] call (which also computes the unneeded `g`, `∂g/∂x`, `∂g/∂p`, but
-/// shares subexpressions) is expected to be cheaper than separate `f`, `dfdx`, `dfdu`, `dfdp`
-/// calls, judged from the generated functions' operation counts with a division weighted as 4
-/// and a transcendental call as 20 arithmetic operations. Models without counts use the separate
-/// calls.
-fn prefers_step<M: Model + ?Sized>(model: &M) -> bool {
-    let cost = |name: &str| {
-        model
-            .functions()
-            .iter()
-            .find(|f| f.name == name)
-            .map(|f| f.ops.adds + f.ops.muls + 4 * f.ops.divs + 20 * f.ops.calls)
-    };
-    match (
-        cost("step"),
-        cost("f"),
-        cost("dfdx"),
-        cost("dfdu"),
-        cost("dfdp"),
-    ) {
-        (Some(step), Some(f), Some(a), Some(b), Some(c)) => step < f + a + b + c,
-        _ => false,
-    }
-}
-
 /// The input of RK4 stage `stage` (0-3), interpolated linearly between the interval's ends.
 fn stage_input(u0: f64, u1: f64, stage: usize) -> f64 {
     match stage {
         0 => u0,
         3 => u1,
         _ => 0.5 * (u0 + u1),
-    }
-}
-
-/// `f`, `∂f/∂x`, `∂f/∂u`, `∂f/∂p` at `at` (and, through [`Model::step`], `g`, `∂g/∂x`, `∂g/∂p`)
-/// in one call where [`prefers_step`] says that is cheaper, else by the separate functions.
-fn first_order<M: Model + ?Sized>(model: &M, use_step: bool, at: &Point, out: StepOutputs) {
-    if use_step {
-        model.step(at, out);
-    } else {
-        model.f(at, out.f);
-        model.dfdx(at, out.dfdx);
-        model.dfdu(at, out.dfdu);
-        model.dfdp(at, out.dfdp);
     }
 }
 
@@ -583,10 +540,9 @@ impl Rk4 {
     }
 
     fn resize<M: Model + ?Sized>(&mut self, model: &M) {
-        let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
+        let (nx, nu, np) = (model.nx(), model.nu(), model.np());
         let nz = nx + nu + np;
         (self.nx, self.nu, self.np) = (nx, nu, np);
-        self.use_step = prefers_step(model);
         for (v, len) in [
             (&mut self.xs, nx),
             (&mut self.us, nu),
@@ -594,9 +550,6 @@ impl Rk4 {
             (&mut self.dfdx, nx * nx),
             (&mut self.dfdu, nx * nu),
             (&mut self.dfdp, nx * np),
-            (&mut self.g, ny),
-            (&mut self.dgdx, ny * nx),
-            (&mut self.dgdp, ny * np),
             (&mut self.ksum, nx),
             (&mut self.kprev, nx),
             (&mut self.ds, nx * nz),
@@ -665,18 +618,13 @@ impl Rk4 {
                 p: iv.p,
                 c: iv.c,
             };
-            first_order(
-                model,
-                self.use_step,
+            model.dynamics(
                 &at,
-                StepOutputs {
+                DynamicsOutputs {
                     f: &mut self.f,
-                    g: &mut self.g,
                     dfdx: &mut self.dfdx,
                     dfdu: &mut self.dfdu,
                     dfdp: &mut self.dfdp,
-                    dgdx: &mut self.dgdx,
-                    dgdp: &mut self.dgdp,
                 },
             );
             if !(all_finite(&self.f)

@@ -105,6 +105,32 @@ pub struct StepOutputs<'a> {
     pub dgdp: &'a mut [f64],
 }
 
+/// Outputs of [`Model::dynamics`]: `f` and its first derivatives, what an RK4 stage of the
+/// filter needs.
+pub struct DynamicsOutputs<'a> {
+    /// `nx`
+    pub f: &'a mut [f64],
+    /// `nx * nx`
+    pub dfdx: &'a mut [f64],
+    /// `nx * nu`
+    pub dfdu: &'a mut [f64],
+    /// `nx * np`
+    pub dfdp: &'a mut [f64],
+}
+
+/// The second derivatives of `f` that [`Model::dynamics_second`] adds, what an RK4 stage of the
+/// sensitivity pass needs beyond [`DynamicsOutputs`].
+pub struct SecondOutputs<'a> {
+    /// `nx * nx * nx`
+    pub d2fdxdx: &'a mut [f64],
+    /// `nx * nx * np`
+    pub d2fdxdp: &'a mut [f64],
+    /// `nx * nu * nx`
+    pub d2fdudx: &'a mut [f64],
+    /// `nx * nu * np`
+    pub d2fdudp: &'a mut [f64],
+}
+
 /// A continuous-time state-space model `x' = f(x, u, p, c)`, `y = g(x, u, p, c)` with its exact
 /// derivatives. Slices must have the lengths given by the metadata; the functions panic otherwise.
 pub trait Model: Sync {
@@ -163,6 +189,22 @@ pub trait Model: Sync {
     fn d2gdxdp(&self, at: &Point, out: &mut [f64]);
     /// `f, g, ∂f/∂x, ∂f/∂u, ∂f/∂p, ∂g/∂x, ∂g/∂p` in one call, sharing subexpressions.
     fn step(&self, at: &Point, out: StepOutputs);
+    /// `f, ∂f/∂x, ∂f/∂u, ∂f/∂p` in one call: a generated model shares their subexpressions
+    /// (the sines and cosines of the states, above all), the default makes the four calls.
+    fn dynamics(&self, at: &Point, out: DynamicsOutputs) {
+        self.f(at, out.f);
+        self.dfdx(at, out.dfdx);
+        self.dfdu(at, out.dfdu);
+        self.dfdp(at, out.dfdp);
+    }
+    /// [`Model::dynamics`] and the second derivatives of `f` in one call, shared as there.
+    fn dynamics_second(&self, at: &Point, out: DynamicsOutputs, second: SecondOutputs) {
+        self.dynamics(at, out);
+        self.d2fdxdx(at, second.d2fdxdx);
+        self.d2fdxdp(at, second.d2fdxdp);
+        self.d2fdudx(at, second.d2fdudx);
+        self.d2fdudp(at, second.d2fdudp);
+    }
     /// `Σ_k ∂(∂f/∂x)/∂x_k · v_k` (`nx * nx`): the change of the state Jacobian along a state
     /// direction `v` (`nx`), as the sensitivity recursion needs it.
     fn dfdx_dx_along(&self, at: &Point, v: &[f64], out: &mut [f64]);

@@ -2,7 +2,7 @@
 //! generated `f` and `g`, at thousands of random points.
 
 use proptest::prelude::*;
-use telemark_models::{MODELS, Model, Point, StepOutputs};
+use telemark_models::{DynamicsOutputs, MODELS, Model, Point, SecondOutputs, StepOutputs};
 
 /// A random evaluation point: states well inside the model's domain (Euler pitch away from
 /// ±90°), inputs and parameters of realistic size.
@@ -194,6 +194,63 @@ fn check_model(model: &'static dyn Model, a: &At) -> Result<(), TestCaseError> {
     ] {
         for (c, s) in combined.iter().zip(separate.iter()) {
             prop_assert!((c - s).abs() <= 1e-12 * s.abs().max(1.0), "step {c} vs {s}");
+        }
+    }
+
+    // So do `dynamics` and `dynamics_second`.
+    let (mut df, mut dfx, mut dfu, mut dfp) = (buf(nx), buf(nx * nx), buf(nx * nu), buf(nx * np));
+    model.dynamics(
+        &at,
+        DynamicsOutputs {
+            f: &mut df,
+            dfdx: &mut dfx,
+            dfdu: &mut dfu,
+            dfdp: &mut dfp,
+        },
+    );
+    let (mut ef, mut efx, mut efu, mut efp) = (buf(nx), buf(nx * nx), buf(nx * nu), buf(nx * np));
+    let (mut exx, mut exp) = (buf(nx * nx * nx), buf(nx * nx * np));
+    let (mut eux, mut eup) = (buf(nx * nu * nx), buf(nx * nu * np));
+    model.dynamics_second(
+        &at,
+        DynamicsOutputs {
+            f: &mut ef,
+            dfdx: &mut efx,
+            dfdu: &mut efu,
+            dfdp: &mut efp,
+        },
+        SecondOutputs {
+            d2fdxdx: &mut exx,
+            d2fdxdp: &mut exp,
+            d2fdudx: &mut eux,
+            d2fdudp: &mut eup,
+        },
+    );
+    let (mut sxx, mut sxp) = (buf(nx * nx * nx), buf(nx * nx * np));
+    let (mut sux, mut sup) = (buf(nx * nu * nx), buf(nx * nu * np));
+    model.d2fdxdx(&at, &mut sxx);
+    model.d2fdxdp(&at, &mut sxp);
+    model.d2fdudx(&at, &mut sux);
+    model.d2fdudp(&at, &mut sup);
+    for (combined, separate) in [
+        (&df, &f0),
+        (&dfx, &dfdx),
+        (&dfu, &dfdu),
+        (&dfp, &dfdp),
+        (&ef, &f0),
+        (&efx, &dfdx),
+        (&efu, &dfdu),
+        (&efp, &dfdp),
+        (&exx, &sxx),
+        (&exp, &sxp),
+        (&eux, &sux),
+        (&eup, &sup),
+    ] {
+        for (c, s) in combined.iter().zip(separate.iter()) {
+            prop_assert!(
+                (c - s).abs() <= 1e-12 * s.abs().max(1.0),
+                "dynamics {c} vs {s}"
+            );
         }
     }
     Ok(())

@@ -70,6 +70,8 @@ fn ski_euler_operation_counts_are_pinned() {
         ("d2gdxdx", ops(13, 39, 0, 6)),
         ("d2gdxdp", ops(8, 20, 0, 6)),
         ("step", ops(21, 43, 7, 6)),
+        ("dynamics", ops(7, 12, 7, 4)),
+        ("dynamics_second", ops(14, 24, 7, 4)),
         ("dfdx_dx_along", ops(11, 19, 4, 4)),
     ];
     let model = by_name("ski_euler").expect("ski_euler is defined");

@@ -51,12 +51,12 @@
 //! Memory: the forward pass alone keeps `O(nθ nx²)` numbers; with the backward pass it stores
 //! `N nx nθ` numbers (17 MB for 10 min at 100 Hz with the ski model).
 
-use telemark_models::{Model, Point, StepOutputs};
+use telemark_models::{DynamicsOutputs, Model, Point, SecondOutputs};
 
 use super::linalg::{self, mul, mul_add};
 use super::{
-    Estimate, Noise, NoiseDirections, Problem, SmootherError, all_finite, first_order,
-    noise_classes, prefers_step, stage_input,
+    Estimate, Noise, NoiseDirections, Problem, SmootherError, all_finite, noise_classes,
+    stage_input,
 };
 
 /// Receives the sensitivities of [`Tangent::run`], sample by sample.
@@ -79,7 +79,6 @@ pub(crate) struct Tangent {
     np: usize,
     ny: usize,
     nt: usize,
-    use_step: bool,
     var_u: Vec<f64>,
     /// `Q_u` of one interval (`var_u` of its class plus its extra variance).
     var_k: Vec<f64>,
@@ -93,7 +92,6 @@ pub(crate) struct Tangent {
     txp: Vec<f64>,
     tux: Vec<f64>,
     tup: Vec<f64>,
-    g: Vec<f64>,
     gx: Vec<f64>,
     gp: Vec<f64>,
     tgxx: Vec<f64>,
@@ -229,7 +227,6 @@ impl Tangent {
         let nt = nx + np + n_noise;
         let nq = nx + nu;
         (self.nx, self.nu, self.np, self.ny, self.nt) = (nx, nu, np, ny, nt);
-        self.use_step = prefers_step(model);
         self.rows.resize(ny, 0);
         for (v, len) in [
             (&mut self.var_u, classes * nu),
@@ -243,7 +240,6 @@ impl Tangent {
             (&mut self.txp, nx * nx * np),
             (&mut self.tux, nx * nu * nx),
             (&mut self.tup, nx * nu * np),
-            (&mut self.g, ny),
             (&mut self.gx, ny * nx),
             (&mut self.gp, ny * np),
             (&mut self.tgxx, ny * nx * nx),
@@ -618,24 +614,21 @@ impl Tangent {
                 p: pr.p,
                 c: pr.c,
             };
-            first_order(
-                model,
-                self.use_step,
+            model.dynamics_second(
                 &at,
-                StepOutputs {
+                DynamicsOutputs {
                     f: &mut self.f,
-                    g: &mut self.g,
                     dfdx: &mut self.fx,
                     dfdu: &mut self.fu,
                     dfdp: &mut self.fp,
-                    dgdx: &mut self.gx,
-                    dgdp: &mut self.gp,
+                },
+                SecondOutputs {
+                    d2fdxdx: &mut self.txx,
+                    d2fdxdp: &mut self.txp,
+                    d2fdudx: &mut self.tux,
+                    d2fdudp: &mut self.tup,
                 },
             );
-            model.d2fdxdx(&at, &mut self.txx);
-            model.d2fdxdp(&at, &mut self.txp);
-            model.d2fdudx(&at, &mut self.tux);
-            model.d2fdudp(&at, &mut self.tup);
             // δxs = Dx⁺ + c δk_{i−1}
             self.dxs.copy_from_slice(&self.dxf);
             if stage > 0 {

@@ -3,7 +3,7 @@
 use super::*;
 use nalgebra::{DMatrix, DVector};
 use std::ops::AddAssign;
-use telemark_models::{Constant, FunctionInfo, Parameter, Variable};
+use telemark_models::{Constant, FunctionInfo, Parameter, StepOutputs, Variable};
 
 // ---------------------------------------------------------------------------------------------
 // Hand-written models
@@ -616,16 +616,6 @@ fn smoother_rk4_jacobians_match_finite_differences() {
         h,
     };
     rk.step(&model, &iv).unwrap();
-    // The `Model::step` evaluation path gives the same map.
-    let mut rk_step = Rk4::new(&model);
-    rk_step.use_step = true;
-    rk_step.step(&model, &iv).unwrap();
-    assert_eq!(rk_step.x_next(), rk.x_next());
-    assert_eq!(rk_step.jacobian(), rk.jacobian());
-    assert!(
-        !rk.use_step,
-        "hand models without op counts use the separate calls"
-    );
     let jac = rk.jacobian();
     for (name, cols) in [("Φ", 0..nx), ("Γ", nx..nx + nu), ("∂x/∂p", nx + nu..nz)] {
         let scale = (0..nx)
