@@ -98,7 +98,7 @@ fn pass_flops<M: Model>(model: &M, m: f64) -> f64 {
     // RK4 with its Jacobian [Φ Γ ∂x/∂p]: per stage the model (f and its Jacobians), the stage
     // point and its derivative, dk = A ds + [0 B C], and the weighted sums; then x and the
     // Jacobian from the sums.
-    let stage = ops("step")
+    let stage = ops("dynamics")
         + 2.0 * nx * (1.0 + nz)
         + 2.0 * nx * nx * nz
         + nx * (nu + np)
@@ -154,13 +154,9 @@ fn tangent_flops<M: Model>(model: &M, m: f64, nt: f64) -> f64 {
         + 2.0 * nx * nx * nx * nt
         + 4.0 * nx * nx * nx * nt
         + 3.0 * nx * nx * nt;
-    // RK4 stages: the model's second derivatives, δk, δA, δB, their projections and the
-    // previous stage's term, the weighted sum.
-    let stage = ops("step")
-        + ops("d2fdxdx")
-        + ops("d2fdxdp")
-        + ops("d2fdudx")
-        + ops("d2fdudp")
+    // RK4 stages: the model with its first and second derivatives, δk, δA, δB, their
+    // projections and the previous stage's term, the weighted sum.
+    let stage = ops("dynamics_second")
         + 2.0 * nx * nx * nt
         + 2.0 * nx * nx * nx * nt
         + 2.0 * nx * nu * nx * nt

@@ -184,9 +184,12 @@ fn a_camp_of_sixty_recordings_converges_to_the_usual_bars() {
 /// Issue 15: `simulate --athletes 10 --jumps 30 --seed 5`, `a07-j12-left` ended in a local
 /// minimum (cost 336 506, the innovations 45× their variance): the ellipsoid guess was refused
 /// and the fit from zero magnetometer errors settled where the gyro biases absorbed the misfit.
-/// Now its first stage still stops there (cost 354 147), but the readings that fit worst are
-/// set aside by the gating, and the refit without them finds the optimum, where nothing is
-/// flagged any more; were it not so, the further starts would follow.
+/// Its first stage still stops there (cost above 3e5). Either the gating then sets aside the
+/// readings that fit worst and the refit without them finds the optimum, where nothing is
+/// flagged any more, or, where the gating does not get it out, the fit from the initial guess
+/// is reported as not explaining the data and a further start (the magnetometer calibrated on
+/// the attitude without it) finds the optimum. Which of the two happens turns on rounding: the
+/// estimator as of issue 16 takes the second way, where its earlier arithmetic took the first.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "full estimates: run in release")]
 fn the_local_minimum_of_issue_15_is_left() {
@@ -196,9 +199,12 @@ fn the_local_minimum_of_issue_15_is_left() {
     let r = estimate_flawed(&jump, &flawed, &Settings::default());
     assert!(r.converged, "{:?}", r.warnings);
     assert!(r.disturbances.is_empty(), "{:?}", r.disturbances);
+    let from_the_guess = &r.starts[0];
     assert!(
-        r.log[0].cost > 3e5,
-        "the first steps start in the local minimum's basin"
+        from_the_guess.label == "the initial guess"
+            && (r.log[0].cost > 3e5 || from_the_guess.cost > 3e5),
+        "the fit from the initial guess is in the local minimum's basin: {:?}",
+        r.starts
     );
     assert!(r.cost < -2e4, "cost {}", r.cost);
     let (z, name) = worst_parameter_z(&jump, &r);
