@@ -802,7 +802,7 @@ pub fn limit_at<M: Model + ?Sized>(
     let cramer_rao =
         lm::cramer_rao(theta, &information, &setup.bounds.at_bound(theta), settings)
             .map_err(|e| EstimateError::Optimiser(format!("no Cramér-Rao bounds at θ: {e}")))?;
-    let cov = covariance_or_zero(&Ok(cramer_rao.clone()), theta.len());
+    let cov = covariance_or_zero(Some(&cramer_rao), theta.len());
     let trajectory = obj.trajectory(theta, &cov)?;
     Ok(Limit {
         cramer_rao,
@@ -813,14 +813,14 @@ pub fn limit_at<M: Model + ?Sized>(
 
 /// The parameters' covariance that the achievable σ carry: the Cramér-Rao covariance with its
 /// non-finite entries (parameters at a bound) as zero, and all zero without bounds.
-pub(crate) fn covariance_or_zero(cr: &Result<CramerRao, CramerRaoError>, n: usize) -> Vec<f64> {
+pub(crate) fn covariance_or_zero(cr: Option<&CramerRao>, n: usize) -> Vec<f64> {
     match cr {
-        Ok(c) => c
+        Some(c) => c
             .covariance
             .iter()
             .map(|v| if v.is_finite() { *v } else { 0.0 })
             .collect(),
-        Err(_) => vec![0.0; n * n],
+        None => vec![0.0; n * n],
     }
 }
 

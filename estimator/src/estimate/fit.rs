@@ -305,7 +305,7 @@ pub(super) fn finish<M: Model + ?Sized>(
     let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
     let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
         Some(cr) => {
-            let cov = covariance_or_zero(&cr, fit.theta.len());
+            let cov = covariance_or_zero(cr.as_ref().ok(), fit.theta.len());
             let trajectory = obj.trajectory(&fit.theta, &cov)?;
             (cr, trajectory)
         }

@@ -318,7 +318,7 @@ impl AfterDerivatives for BoundsThenSpread<'_> {
             }
             None => Err(CramerRaoError::NonFinite),
         };
-        self.spread.cov = crate::estimate::covariance_or_zero(&cr, nt);
+        self.spread.cov = crate::estimate::covariance_or_zero(cr.as_ref().ok(), nt);
         self.cramer_rao = Some(cr);
     }
 
