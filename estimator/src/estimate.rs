@@ -45,6 +45,7 @@
 pub mod bridge;
 mod calibration;
 mod consistency;
+mod correlation;
 mod fit;
 mod initial_states;
 mod measure;
@@ -70,6 +71,7 @@ pub use consistency::{
     BAND_PROBABILITY, ClassConsistency, Consistency, chi2_quantile, chi2_survival,
     chi2_upper_quantile,
 };
+pub use correlation::ErrorCorrelation;
 pub use measure::{build_measurements, prepare};
 pub(crate) use noise::white_noise_std;
 pub use noise::{
@@ -404,6 +406,10 @@ pub struct Settings {
     /// The longest gap that is bridged, s of missing time (see [`bridge`]). Default
     /// [`DEFAULT_MAX_GAP`].
     pub max_gap: f64,
+    /// Correct the trajectory's σ for correlated measurement errors (see [`correlation`]),
+    /// with estimated noise only. Off by default: on white noise the correction is 1 within
+    /// its sampling error, which would only add that error to σ calibrated in simulation.
+    pub correlated_errors: bool,
 }
 
 /// The default of [`Settings::max_gap`], s: the longest gaps of the tests of issue 15, in which
@@ -425,6 +431,7 @@ impl Default for Settings {
             },
             cramer_rao: CramerRaoSettings::default(),
             max_gap: DEFAULT_MAX_GAP,
+            correlated_errors: false,
         }
     }
 }
@@ -562,6 +569,10 @@ pub struct MlEstimate {
     /// The stretches whose sensor readings were excluded as disturbances (see [`robust`]), for
     /// the outputs to list and show.
     pub disturbances: Vec<Disturbance>,
+    /// The correction of the σ for correlated measurement errors, if it was made
+    /// ([`Settings::correlated_errors`]): then `state_std`, `achievable_std`, `achievable_cov`
+    /// and `output_std` are the corrected ones.
+    pub error_correlation: Option<ErrorCorrelation>,
     /// The starts that were fitted, in order (one unless the first did not explain the data).
     pub starts: Vec<Start>,
     pub warnings: Vec<String>,

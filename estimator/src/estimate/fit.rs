@@ -8,7 +8,7 @@ use super::objective::MlObjective;
 use super::robust::{self, Disturbance};
 use super::{
     ClassConsistency, Consistency, CostMode, EstimateError, MlEstimate, Sensitivities, Settings,
-    Setup, Start, covariance_or_zero, explained,
+    Setup, Start, correlation, covariance_or_zero, explained,
 };
 use crate::lm;
 
@@ -303,13 +303,31 @@ pub(super) fn finish<M: Model + ?Sized>(
         ..
     } = kept;
     let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
-    let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
-        Some(cr) => {
-            let cov = covariance_or_zero(cr.as_ref().ok(), fit.theta.len());
-            let trajectory = obj.trajectory(&fit.theta, &cov)?;
-            (cr, trajectory)
-        }
-        None => obj.bounds_and_trajectory(&fit.theta, &gated.bounds, &settings.cramer_rao)?,
+    let (cr, trajectory, error_correlation) = if settings.correlated_errors
+        && !gated.noise.parameters.is_empty()
+    {
+        let (correlation, cov, share) =
+            correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
+        let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
+            Some(cr) => (cr, obj.trajectory_adding(&fit.theta, &cov, &share)?),
+            None => obj.bounds_and_trajectory_with(
+                &fit.theta,
+                &gated.bounds,
+                &settings.cramer_rao,
+                Some(cov),
+                &share,
+            )?,
+        };
+        (cr, trajectory, Some(correlation))
+    } else {
+        let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
+            Some(cr) => {
+                let cov = covariance_or_zero(cr.as_ref().ok(), fit.theta.len());
+                (cr, obj.trajectory(&fit.theta, &cov)?)
+            }
+            None => obj.bounds_and_trajectory(&fit.theta, &gated.bounds, &settings.cramer_rao)?,
+        };
+        (cr, trajectory, None)
     };
     let n = fit.theta.len();
     let at_bound = gated.bounds.at_bound(&fit.theta);
@@ -388,6 +406,7 @@ pub(super) fn finish<M: Model + ?Sized>(
         recorded: setup.recorded.clone(),
         bridged: setup.bridged.clone(),
         disturbances,
+        error_correlation,
         starts,
         warnings,
     })

@@ -5,6 +5,7 @@
 use telemark_models::{Model, Point};
 
 use super::*;
+use crate::estimate::NoiseTarget;
 use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
@@ -60,6 +61,50 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             entry.1 += q;
         }
         Ok(sums)
+    }
+
+    /// Per noise parameter, the innovations of the measured outputs whose σ it is, each
+    /// normalised by its own variance, `ν_{k,i} / √S_{k,ii}`, in time order (empty for an
+    /// input's noise and the pseudo attitude's, and without noise parameters): the series
+    /// whose autocorrelation tells whether the readings' errors are white (see
+    /// [`super::super::correlation`]).
+    pub fn innovation_series(&mut self, theta: &[f64]) -> Result<Vec<Vec<f64>>, EstimateError> {
+        let ny = self.ctx.ny();
+        let layout = &self.ctx.setup.noise;
+        let mut series = vec![Vec::new(); layout.parameters.len()];
+        if layout.parameters.is_empty() {
+            return Ok(series);
+        }
+        let noise = layout.noise_at(theta);
+        let sensor: Vec<bool> = layout
+            .parameters
+            .iter()
+            .map(|p| {
+                matches!(
+                    p.target,
+                    NoiseTarget::Output { .. } | NoiseTarget::OutputInClasses { .. }
+                )
+            })
+            .collect();
+        let directions: Vec<Option<usize>> = layout
+            .directions
+            .output
+            .iter()
+            .map(|d| d.filter(|&a| sensor[a]))
+            .collect();
+        let est = self.run_at(theta)?;
+        for k in 0..est.len() {
+            let mask = est.observed(k);
+            let m = mask.count_ones() as usize;
+            let class = noise.class_of(k);
+            let (s, nu) = (est.innovation_cov(k), est.innovation(k));
+            for (r, i) in observed(mask).enumerate() {
+                if let Some(a) = directions[class * ny + i] {
+                    series[a].push(nu[r] / s[r * m + r].sqrt());
+                }
+            }
+        }
+        Ok(series)
     }
 
     /// Per sample, `(ν_kᵀ S_k⁻¹ ν_k, m_k)` of the readings in `z` of `outputs` (a bit set)
@@ -169,9 +214,30 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each,
     /// for the parameters' covariance `cov`.
     pub fn trajectory(&mut self, theta: &[f64], cov: &[f64]) -> Result<Trajectory, EstimateError> {
+        self.trajectory_adding(theta, cov, &[])
+    }
+
+    /// [`Self::trajectory`] with `added` (`N × nx × nx`, or empty) added to every sample's
+    /// achievable covariance: a share of `P^s_k` that this θ's noise does not describe (see
+    /// [`super::super::correlation`]).
+    pub fn trajectory_adding(
+        &mut self,
+        theta: &[f64],
+        cov: &[f64],
+        added: &[f64],
+    ) -> Result<Trajectory, EstimateError> {
         let mut spread = Spread::new(&self.ctx, cov.to_vec());
         let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
+        add_to(&mut spread.extra, added);
         self.assemble(theta, spread.extra, have_sens)
+    }
+
+    /// `P^s_k` of every sample at θ, `N × nx × nx`.
+    pub fn smoothed_covariances(&mut self, theta: &[f64]) -> Result<Vec<f64>, EstimateError> {
+        let est = self.run_at(theta)?;
+        Ok((0..est.len())
+            .flat_map(|k| est.p_smoothed(k).iter().copied())
+            .collect())
     }
 
     /// The Cramér-Rao bounds at θ and the trajectory with the covariance they give, from one
@@ -183,15 +249,30 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         bounds: &Bounds,
         settings: &CramerRaoSettings,
     ) -> Result<(Result<CramerRao, CramerRaoError>, Trajectory), EstimateError> {
+        self.bounds_and_trajectory_with(theta, bounds, settings, None, &[])
+    }
+
+    /// [`Self::bounds_and_trajectory`], the states spread with `cov` instead of the bounds'
+    /// covariance if it is given, and `added` as in [`Self::trajectory_adding`].
+    pub fn bounds_and_trajectory_with(
+        &mut self,
+        theta: &[f64],
+        bounds: &Bounds,
+        settings: &CramerRaoSettings,
+        cov: Option<Vec<f64>>,
+        added: &[f64],
+    ) -> Result<(Result<CramerRao, CramerRaoError>, Trajectory), EstimateError> {
         let mut then = BoundsThenSpread {
             theta,
             at_bound: bounds.at_bound(theta),
             settings,
             cramer_rao: None,
+            spread_cov: cov,
             spread: Spread::new(&self.ctx, Vec::new()),
         };
         let have_sens = self.derivatives_pass(theta, Some(&mut then)).is_some();
         let cramer_rao = then.cramer_rao.unwrap_or(Err(CramerRaoError::NonFinite));
+        add_to(&mut then.spread.extra, added);
         let trajectory = self.assemble(theta, then.spread.extra, have_sens)?;
         Ok((cramer_rao, trajectory))
     }
@@ -299,13 +380,26 @@ impl Visit for Spread {
     }
 }
 
+/// `extra += added` (`added` empty: nothing).
+fn add_to(extra: &mut Vec<f64>, added: &[f64]) {
+    if added.is_empty() {
+        return;
+    }
+    extra.resize(added.len(), 0.0);
+    for (e, a) in extra.iter_mut().zip(added) {
+        *e += a;
+    }
+}
+
 /// The Cramér-Rao bounds from the information of a pass, then the spread of its states with
-/// the covariance they give (zero where a bound is not finite, as for the fit's own bounds).
+/// the covariance they give (zero where a bound is not finite, as for the fit's own bounds),
+/// or with `spread_cov` if it is given.
 struct BoundsThenSpread<'a> {
     theta: &'a [f64],
     at_bound: Vec<bool>,
     settings: &'a CramerRaoSettings,
     cramer_rao: Option<Result<CramerRao, CramerRaoError>>,
+    spread_cov: Option<Vec<f64>>,
     spread: Spread,
 }
 
@@ -318,7 +412,10 @@ impl AfterDerivatives for BoundsThenSpread<'_> {
             }
             None => Err(CramerRaoError::NonFinite),
         };
-        self.spread.cov = crate::estimate::covariance_or_zero(cr.as_ref().ok(), nt);
+        self.spread.cov = match self.spread_cov.take() {
+            Some(cov) => cov,
+            None => crate::estimate::covariance_or_zero(cr.as_ref().ok(), nt),
+        };
         self.cramer_rao = Some(cr);
     }
 
