@@ -64,4 +64,11 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
         "inclination {}",
         rmse("inclination")
     );
+    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.76 on the
+    // total (12.9 with the σ of white noise), the bar [0.5, 2].
+    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
+    assert!(
+        (0.5..=2.0).contains(&normalised),
+        "RMS(error/σ) {normalised}"
+    );
 }

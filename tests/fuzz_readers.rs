@@ -313,6 +313,7 @@ fn params_json(dir: &Path) -> Vec<u8> {
                 serde_json::json!({ "cost": "pem", "bounds": ["roll0=-5:5"], "hill": { "name": "h" } }),
             )
         }),
+        error_correlation: None,
     };
     let path = dir.join("params-valid.json");
     write_params(&path, &params).expect("params.json");

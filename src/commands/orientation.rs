@@ -28,7 +28,8 @@ use super::estimate::{
     Attitude, attitude_of, disturbance_spans, noise_parameters, params_with, robustness_reports,
 };
 use crate::formats::output::{
-    AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
+    AttitudeRow, ErrorCorrelationReport, KappaReport, Parameter, Params, Status, write_atomic,
+    write_attitude, write_params,
 };
 use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
@@ -170,6 +171,8 @@ pub fn estimate_orientation_of(
         sensitivities: opts.sensitivities,
         noise: opts.noise.clone(),
         max_gap: opts.max_gap,
+        // A generic recording's errors in motion are not white (see the module docs).
+        correlated_errors: true,
         ..Settings::default()
     };
     if let Some(n) = opts.max_iterations {
@@ -208,19 +211,39 @@ fn params_of(
     warnings: &[String],
 ) -> Params {
     let deg = 180.0 / std::f64::consts::PI;
+    let parameter = |i: usize, sigma: Option<f64>| {
+        let k = if r.units[i] == "rad" { deg } else { 1.0 };
+        Parameter {
+            name: r.names[i].clone(),
+            unit: if k == 1.0 { r.units[i] } else { "deg" }.to_owned(),
+            value: r.theta[i] * k,
+            std: sigma.map(|s| s * k),
+            rel_std: sigma.and_then(|s| (r.theta[i] != 0.0).then(|| s / r.theta[i].abs())),
+        }
+    };
     let mut parameters: Vec<Parameter> = (0..r.noise_layout.first)
-        .map(|i| {
-            let k = if r.units[i] == "rad" { deg } else { 1.0 };
-            Parameter {
-                name: r.names[i].clone(),
-                unit: if k == 1.0 { r.units[i] } else { "deg" }.to_owned(),
-                value: r.theta[i] * k,
-                std: r.sigma[i].map(|s| s * k),
-                rel_std: r.relative_sigma[i],
-            }
-        })
+        .map(|i| parameter(i, r.sigma[i]))
         .collect();
     parameters.extend(noise_parameters(r));
+    let error_correlation = r
+        .error_correlation
+        .as_ref()
+        .map(|c| ErrorCorrelationReport {
+            kappa: r
+                .noise_layout
+                .parameters
+                .iter()
+                .zip(&c.kappa)
+                .filter(|(p, _)| !matches!(p.target, est::NoiseTarget::Inputs { .. }))
+                .map(|(p, &kappa)| KappaReport {
+                    name: p.name.clone(),
+                    kappa,
+                })
+                .collect(),
+            parameters: (0..r.noise_layout.first)
+                .map(|i| parameter(i, c.sigma[i]))
+                .collect(),
+        });
     let mut log = warnings.to_vec();
     log.push(if r.converged {
         format!(
@@ -236,7 +259,9 @@ fn params_of(
             r.unexplained.as_deref().unwrap_or("see the warnings above")
         )
     });
-    params_with(r, (opts.cost, opts.sensitivities), parameters, log)
+    let mut params = params_with(r, (opts.cost, opts.sensitivities), parameters, log);
+    params.error_correlation = error_correlation;
+    params
 }
 
 /// Per recorded sample (`recorded`: the estimate's samples that are the recording's, in order),

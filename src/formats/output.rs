@@ -182,6 +182,27 @@ pub struct Params {
     /// What the outputs were made from (absent in files of older versions).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+    /// The σ corrected for correlated measurement errors, where they were (recordings
+    /// without a hill).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error_correlation: Option<ErrorCorrelationReport>,
+}
+
+/// `params.json`'s correction of the σ for correlated measurement errors: the integrated
+/// autocorrelation κ of each measured output's innovations (the smoother counted κ of its
+/// readings as one), and the parameters with their σ so corrected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ErrorCorrelationReport {
+    pub kappa: Vec<KappaReport>,
+    /// As `parameters` (without the noise), with the corrected σ.
+    pub parameters: Vec<Parameter>,
+}
+
+/// κ of one noise parameter's innovations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KappaReport {
+    pub name: String,
+    pub kappa: f64,
 }
 
 /// One bridged stretch of `params.json`.
@@ -615,6 +636,7 @@ mod tests {
             }],
             log: vec!["no static window".into()],
             provenance: None,
+            error_correlation: None,
         };
         write_params(&p, &params).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
@@ -722,6 +744,7 @@ mod tests {
                     .collect(),
                 log: Vec::new(),
                 provenance: Some(provenance),
+                error_correlation: None,
             };
             write_params(&p, &params).unwrap();
             let back = load_params(&p).unwrap();

@@ -108,6 +108,7 @@ pub(crate) fn params_with(
         starts: Vec::new(),
         log,
         provenance: None,
+        error_correlation: None,
     }
 }
 
