@@ -137,6 +137,11 @@ enum Command {
         /// 2; a longer one is an error.
         #[arg(long, value_name = "SECONDS", default_value_t = telemark::formats::recording::DEFAULT_MAX_GAP_S)]
         max_gap: f64,
+        /// Correct the σ for correlated measurement errors (a real recording's vibration and
+        /// disturbances are not white): from the autocorrelation of each sensor's innovations;
+        /// params.json lists it under error_correlation. Always done without --hill
+        #[arg(long)]
+        correlated_errors: bool,
     },
     /// Estimate every recording of a camp manifest in parallel into OUT/<id>/, and write
     /// OUT/summary.csv (OUT/summary-K-of-N.csv with --shard). Exit status 1 if any failed.
@@ -642,6 +647,7 @@ fn run(cli: Cli) -> Result<()> {
             max_iterations,
             noise,
             max_gap,
+            correlated_errors,
         } => {
             use telemark::commands::{EstimateArgs, Outcome, Plan, estimate_recording};
             let args = EstimateArgs {
@@ -658,6 +664,7 @@ fn run(cli: Cli) -> Result<()> {
                 max_iterations,
                 noise: noise.options(),
                 max_gap,
+                correlated_errors,
             };
             let opts = match args.plan(telemark::formats::noise::Spelling::CommandLine)? {
                 Plan::Jump(opts) => opts,

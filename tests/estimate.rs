@@ -432,6 +432,76 @@ fn analytic_and_central_difference_sensitivities_agree() {
     }
 }
 
+/// `--correlated-errors` on a jump: the same estimate, κ of the sensors' innovations and the
+/// corrected σ in params.json, the σ of attitude.csv at least those of white errors (on the
+/// simulator's white noise κ is about 1), and the setting in the provenance.
+#[test]
+fn correlated_errors_correct_the_sigma_and_not_the_estimate() {
+    // Seed 3: κ of the magnetometer's innovations 1.00-1.09 (on seed 7 below 1, taken as 1).
+    let dir = tempfile::tempdir().expect("temp dir");
+    let camp = dir.path().join("camp");
+    simulate(&camp, 1, 1, 3);
+    let mut outputs = Vec::new();
+    for (name, flag) in [("white", false), ("correlated", true)] {
+        let out = dir.path().join(name);
+        let mut args = estimate_args(&camp, "a01-j01-left", &out);
+        if flag {
+            args.push("--correlated-errors".into());
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join("params.json")).expect("params.json"),
+        )
+        .expect("JSON");
+        let attitude = std::fs::read_to_string(out.join("attitude.csv")).expect("attitude.csv");
+        outputs.push((v, attitude));
+    }
+    let ((white, white_rows), (corrected, corrected_rows)) = (&outputs[0], &outputs[1]);
+    assert!(white.get("error_correlation").is_none());
+    assert!(
+        white["provenance"]["settings"]
+            .get("correlated_errors")
+            .is_none()
+    );
+    assert_eq!(
+        corrected["provenance"]["settings"]["correlated_errors"],
+        true
+    );
+    assert_eq!(
+        white["parameters"], corrected["parameters"],
+        "the estimate is the same"
+    );
+    let kappa = corrected["error_correlation"]["kappa"]
+        .as_array()
+        .expect("κ listed");
+    assert!(kappa.iter().any(|k| k["kappa"].as_f64() > Some(1.0)));
+    for k in kappa {
+        let v = k["kappa"].as_f64().expect("a number");
+        assert!(
+            (1.0..3.0).contains(&v),
+            "{}: κ {v} on white noise",
+            k["name"]
+        );
+    }
+    // attitude.csv: time, the three angles, then their σ.
+    let sigma = |row: &str| -> Vec<f64> {
+        row.split(',')
+            .skip(4)
+            .take(3)
+            .map(|v| v.parse().expect("a number"))
+            .collect()
+    };
+    let mut larger = 0;
+    for (w, c) in white_rows.lines().zip(corrected_rows.lines()).skip(1) {
+        for (sw, sc) in sigma(w).iter().zip(sigma(c)) {
+            assert!(sc >= sw * (1.0 - 1e-9), "σ {sc} below the white {sw}");
+            larger += usize::from(sc > *sw);
+        }
+    }
+    assert!(larger > 0, "some σ grew");
+}
+
 /// `phases` detects what the phases file of a simulated recording says, and `estimate` without
 /// a phases file detects them itself and still lands within 3.5 σ of the truth.
 #[test]

@@ -260,7 +260,7 @@ fn run_estimate(
     recording, table=None, *, hill=None, phases=None, date=None, model=None, out=None,
     cost=None, sensitivities=None, bounds=Vec::new(), gyro_unit=None, mag_unit=None,
     max_iterations=None, noise=None, gyro_noise=None, mag_noise=None, pseudo_noise_deg=None,
-    mag_ref_ut=None, max_gap=None
+    mag_ref_ut=None, max_gap=None, correlated_errors=false
 ))]
 #[allow(clippy::too_many_arguments)]
 fn estimate<'py>(
@@ -284,6 +284,7 @@ fn estimate<'py>(
     pseudo_noise_deg: Option<String>,
     mag_ref_ut: Option<String>,
     max_gap: Option<f64>,
+    correlated_errors: bool,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let defaults = EstimateArgs::default();
     let args = EstimateArgs {
@@ -305,6 +306,7 @@ fn estimate<'py>(
             pseudo_deg: pseudo_noise_deg,
         },
         max_gap: max_gap.unwrap_or(defaults.max_gap),
+        correlated_errors,
     };
     let recording = Recording::new(recording, table)?;
     let plan = args

@@ -55,6 +55,7 @@ ESTIMATE_OPTIONS = (
     "pseudo_noise_deg",
     "mag_ref_ut",
     "max_gap",
+    "correlated_errors",
 )
 
 
@@ -121,6 +122,8 @@ def _options(options):
         o["mag_ref_ut"] = ",".join(repr(float(v)) for v in ref)
     if o.get("max_gap") is not None:
         o["max_gap"] = float(o["max_gap"])
+    if "correlated_errors" in o:
+        o["correlated_errors"] = bool(o["correlated_errors"])
     return o
 
 
@@ -156,7 +159,8 @@ def estimate(recording, hill=None, phases=None, date=None, model=None, *, out=No
         ``bounds`` ({"gyro_bias_x": (lo, hi)} or ["NAME=LO:HI"]), ``gyro_unit`` ("rad/s"),
         ``mag_unit`` ("uT"), ``max_iterations`` (50), ``noise`` ("estimate"), ``gyro_noise``,
         ``mag_noise``, ``pseudo_noise_deg`` (a value or {class: value}), ``mag_ref_ut``
-        ((N, E, D)), ``max_gap`` (0.5 s).
+        ((N, E, D)), ``max_gap`` (0.5 s), ``correlated_errors`` (False; always done without a
+        hill).
 
     Returns
     -------

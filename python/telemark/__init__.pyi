@@ -89,6 +89,7 @@ def estimate(
     pseudo_noise_deg: Sigma | None = None,
     mag_ref_ut: Sequence[float] | str | None = None,
     max_gap: float = 0.5,
+    correlated_errors: bool = False,
 ) -> Estimate | list[Estimate]: ...
 def detect_phases(
     recording: Recording,

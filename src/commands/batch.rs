@@ -191,6 +191,7 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         max_gap: d
             .max_gap
             .unwrap_or(crate::formats::recording::DEFAULT_MAX_GAP_S),
+        correlated_errors: d.correlated_errors,
     };
     let chosen: Vec<&CampRecording> = camp
         .recordings

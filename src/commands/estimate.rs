@@ -26,7 +26,9 @@ use crate::formats::shown;
 
 mod params;
 pub(crate) mod report_inputs;
-pub(crate) use params::{disturbance_spans, noise_parameters, params_with, robustness_reports};
+pub(crate) use params::{
+    disturbance_spans, noise_parameters, params_with, robustness_reports, theta_entry,
+};
 use params::{noise_columns, noise_unit, other_parameters, params_json, the_twelve};
 mod sources;
 mod words;
@@ -68,6 +70,8 @@ pub struct EstimateOptions {
     pub noise: NoiseSettings,
     /// The longest gap bridged, s of missing time (`--max-gap`).
     pub max_gap: f64,
+    /// Correct the σ for correlated measurement errors (`--correlated-errors`).
+    pub correlated_errors: bool,
 }
 
 /// What an estimate wrote, kept in memory for `batch` and `demo`.
@@ -616,6 +620,7 @@ fn jump_settings(opts: &EstimateOptions) -> Settings {
             .collect(),
         noise: opts.noise.clone(),
         max_gap: opts.max_gap,
+        correlated_errors: opts.correlated_errors,
         ..Settings::default()
     };
     if let Some(m) = opts.max_iterations {

@@ -26,10 +26,10 @@ use telemark_models::Model;
 use super::estimate::report_inputs::{noise_report, noise_sigma};
 use super::estimate::{
     Attitude, attitude_of, disturbance_spans, noise_parameters, params_with, robustness_reports,
+    theta_entry,
 };
 use crate::formats::output::{
-    AttitudeRow, ErrorCorrelationReport, KappaReport, Parameter, Params, Status, write_atomic,
-    write_attitude, write_params,
+    AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
 use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
@@ -210,40 +210,10 @@ fn params_of(
     opts: &OrientationOptions,
     warnings: &[String],
 ) -> Params {
-    let deg = 180.0 / std::f64::consts::PI;
-    let parameter = |i: usize, sigma: Option<f64>| {
-        let k = if r.units[i] == "rad" { deg } else { 1.0 };
-        Parameter {
-            name: r.names[i].clone(),
-            unit: if k == 1.0 { r.units[i] } else { "deg" }.to_owned(),
-            value: r.theta[i] * k,
-            std: sigma.map(|s| s * k),
-            rel_std: sigma.and_then(|s| (r.theta[i] != 0.0).then(|| s / r.theta[i].abs())),
-        }
-    };
     let mut parameters: Vec<Parameter> = (0..r.noise_layout.first)
-        .map(|i| parameter(i, r.sigma[i]))
+        .map(|i| theta_entry(r, i, r.sigma[i]))
         .collect();
     parameters.extend(noise_parameters(r));
-    let error_correlation = r
-        .error_correlation
-        .as_ref()
-        .map(|c| ErrorCorrelationReport {
-            kappa: r
-                .noise_layout
-                .parameters
-                .iter()
-                .zip(&c.kappa)
-                .filter(|(p, _)| !matches!(p.target, est::NoiseTarget::Inputs { .. }))
-                .map(|(p, &kappa)| KappaReport {
-                    name: p.name.clone(),
-                    kappa,
-                })
-                .collect(),
-            parameters: (0..r.noise_layout.first)
-                .map(|i| parameter(i, c.sigma[i]))
-                .collect(),
-        });
     let mut log = warnings.to_vec();
     log.push(if r.converged {
         format!(
@@ -259,9 +229,7 @@ fn params_of(
             r.unexplained.as_deref().unwrap_or("see the warnings above")
         )
     });
-    let mut params = params_with(r, (opts.cost, opts.sensitivities), parameters, log);
-    params.error_correlation = error_correlation;
-    params
+    params_with(r, (opts.cost, opts.sensitivities), parameters, log)
 }
 
 /// Per recorded sample (`recorded`: the estimate's samples that are the recording's, in order),

@@ -30,6 +30,8 @@ pub struct EstimateArgs {
     pub max_iterations: Option<usize>,
     pub noise: NoiseOptions,
     pub max_gap: f64,
+    /// Correct a jump's σ for correlated measurement errors (always done without a hill).
+    pub correlated_errors: bool,
 }
 
 impl Default for EstimateArgs {
@@ -48,6 +50,7 @@ impl Default for EstimateArgs {
             max_iterations: None,
             noise: NoiseOptions::default(),
             max_gap: DEFAULT_MAX_GAP_S,
+            correlated_errors: false,
         }
     }
 }
@@ -120,6 +123,7 @@ impl EstimateArgs {
             max_iterations: self.max_iterations,
             noise,
             max_gap,
+            correlated_errors: self.correlated_errors,
         }))
     }
 }

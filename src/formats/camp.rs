@@ -16,6 +16,7 @@
 //! mag_noise = 0.5                  #   µT
 //! pseudo_noise_deg = 1.0           #   degrees
 //! max_gap = 0.5                    # longest gap (lost samples) bridged, s (at most 2)
+//! correlated_errors = true         # σ corrected for correlated errors (default false)
 //!
 //! [[recording]]
 //! id = "a1-j1-left"                # becomes the output folder DIR/<id>/
@@ -75,6 +76,8 @@ pub struct Defaults {
     pub noise: NoiseOptions,
     /// The longest gap bridged, s.
     pub max_gap: Option<f64>,
+    /// Correct the σ for correlated measurement errors (`--correlated-errors`).
+    pub correlated_errors: bool,
 }
 
 /// One `[[recording]]` entry.
@@ -115,6 +118,7 @@ struct RawDefaults {
     mag_noise: Option<Spanned<toml::Value>>,
     pseudo_noise_deg: Option<Spanned<toml::Value>>,
     max_gap: Option<Spanned<f64>>,
+    correlated_errors: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -322,6 +326,7 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
                 .map_err(|e| invalid(span_line(text, g), "max_gap", e))?;
             defaults.max_gap = Some(v);
         }
+        defaults.correlated_errors = d.correlated_errors.unwrap_or(false);
     }
     if defaults.mag_ref_ned_ut.is_none() {
         field::field_ned(&hill, date).map_err(|e| match e {

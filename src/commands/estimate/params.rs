@@ -2,6 +2,8 @@
 //! parameters, the consistency check and the robust fit's lists.
 
 use super::*;
+use crate::formats::output::{ErrorCorrelationReport, KappaReport};
+use telemark_estimator::estimate::NoiseTarget;
 
 /// The 12 of [`PARAMETERS`] in their units, with their σ and relative σ. A model whose
 /// states are not the Euler angles (a quaternion) gives the initial attitude as its angle
@@ -108,8 +110,51 @@ pub(crate) fn params_with(
         starts: Vec::new(),
         log,
         provenance: None,
-        error_correlation: None,
+        error_correlation: error_correlation_report(r),
     }
+}
+
+/// θ entry `i` of an estimate under its own name with the σ `sigma`, angles in degrees.
+pub(crate) fn theta_entry(r: &MlEstimate, i: usize, sigma: Option<f64>) -> Parameter {
+    let k = if r.units[i] == "rad" {
+        180.0 / std::f64::consts::PI
+    } else {
+        1.0
+    };
+    Parameter {
+        name: r.names[i].clone(),
+        unit: if k == 1.0 { r.units[i] } else { "deg" }.to_owned(),
+        value: r.theta[i] * k,
+        std: sigma.map(|s| s * k),
+        rel_std: sigma.and_then(|s| (r.theta[i] != 0.0).then(|| s / r.theta[i].abs())),
+    }
+}
+
+/// `params.json`'s correction of the σ for correlated errors, if it was made: κ of the
+/// measured outputs' noise, and every θ entry before the noise with its corrected σ.
+fn error_correlation_report(r: &MlEstimate) -> Option<ErrorCorrelationReport> {
+    let c = r.error_correlation.as_ref()?;
+    Some(ErrorCorrelationReport {
+        kappa: r
+            .noise_layout
+            .parameters
+            .iter()
+            .zip(&c.kappa)
+            .filter(|(p, _)| {
+                matches!(
+                    p.target,
+                    NoiseTarget::Output { .. } | NoiseTarget::OutputInClasses { .. }
+                )
+            })
+            .map(|(p, &kappa)| KappaReport {
+                name: p.name.clone(),
+                kappa,
+            })
+            .collect(),
+        parameters: (0..r.noise_layout.first)
+            .map(|i| theta_entry(r, i, c.sigma[i]))
+            .collect(),
+    })
 }
 
 /// What `params.json` lists of the robust fit: the bridged stretches, the magnetic

@@ -79,6 +79,7 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         max_iterations,
         noise,
         max_gap,
+        correlated_errors,
     } = opts;
     let per_class = |p: &PerClass| {
         let classes: serde_json::Map<String, serde_json::Value> = p
@@ -105,7 +106,7 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         .iter()
         .map(|(name, lo, hi)| format!("{name}={}:{}", shown(*lo), shown(*hi)))
         .collect();
-    serde_json::json!({
+    let mut record = serde_json::json!({
         "model": model,
         "hill": hill,
         "date": date.to_string(),
@@ -119,5 +120,10 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         "max_iterations": max_iterations,
         "noise": noise,
         "max_gap_s": max_gap,
-    })
+    });
+    // Only where it is on, so that the records of outputs made before it existed still match.
+    if *correlated_errors {
+        record["correlated_errors"] = serde_json::json!(true);
+    }
+    record
 }
