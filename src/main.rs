@@ -173,6 +173,10 @@ enum Command {
         /// Also write the camp report OUT/report.html (as `telemark report OUT`).
         #[arg(long)]
         report: bool,
+        /// Correct every estimate's σ for correlated measurement errors (as `estimate
+        /// --correlated-errors`, or `correlated_errors = true` in the manifest's [defaults])
+        #[arg(long)]
+        correlated_errors: bool,
     },
     /// Write the camp report OUT/report.html from a batch's outputs in OUT: one self-contained
     /// page (no network, no external files) with the camp at a glance, the V-angle curves per
@@ -722,6 +726,7 @@ fn run(cli: Cli) -> Result<()> {
             model,
             resume,
             report,
+            correlated_errors,
         } => {
             use telemark::commands::{BatchOptions, batch};
             use telemark::formats::output::Status;
@@ -732,6 +737,7 @@ fn run(cli: Cli) -> Result<()> {
                 model,
                 resume,
                 report,
+                correlated_errors,
             };
             let o = batch(&manifest, &out, &opts)?;
             if resume {

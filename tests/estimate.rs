@@ -502,6 +502,31 @@ fn correlated_errors_correct_the_sigma_and_not_the_estimate() {
     assert!(larger > 0, "some σ grew");
 }
 
+/// `batch --correlated-errors` corrects every recording's σ, and records it for `--resume`.
+#[test]
+fn batch_with_correlated_errors_corrects_every_recording() {
+    let (dir, camp) = small_camp();
+    let out = dir.path().join("out");
+    let o = telemark(&[
+        "batch",
+        s(&camp.join("camp.toml")),
+        "--out",
+        s(&out),
+        "--jobs",
+        "1",
+        "--correlated-errors",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for id in ["a01-j01-left", "a01-j01-right"] {
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(id).join("params.json")).expect("params.json"),
+        )
+        .expect("JSON");
+        assert!(v["error_correlation"]["kappa"].is_array(), "{id}");
+        assert_eq!(v["provenance"]["settings"]["correlated_errors"], true);
+    }
+}
+
 /// `phases` detects what the phases file of a simulated recording says, and `estimate` without
 /// a phases file detects them itself and still lands within 3.5 σ of the truth.
 #[test]

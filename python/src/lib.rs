@@ -455,7 +455,7 @@ fn simulate<'py>(
 #[pyfunction]
 #[pyo3(signature = (
     manifest, out, *, jobs=None, shard=None, max_iterations=None, model=None, resume=false,
-    report=false
+    report=false, correlated_errors=false
 ))]
 #[allow(clippy::too_many_arguments)]
 fn batch<'py>(
@@ -468,6 +468,7 @@ fn batch<'py>(
     model: Option<String>,
     resume: bool,
     report: bool,
+    correlated_errors: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let run = py.detach(|| -> anyhow::Result<_> {
         let opts = BatchOptions {
@@ -477,6 +478,7 @@ fn batch<'py>(
             model,
             resume,
             report,
+            correlated_errors,
         };
         let o = commands::batch(&manifest, &out, &opts)?;
         let counts = [Status::Ok, Status::NotConverged, Status::Failed].map(|s| o.count(s));

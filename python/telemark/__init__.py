@@ -231,7 +231,18 @@ def simulate(
     return Camp._from_native(Path(out), written)
 
 
-def batch(manifest, out, *, jobs=None, shard=None, max_iterations=None, model=None, resume=False, report=False):
+def batch(
+    manifest,
+    out,
+    *,
+    jobs=None,
+    shard=None,
+    max_iterations=None,
+    model=None,
+    resume=False,
+    report=False,
+    correlated_errors=False,
+):
     """Estimate every recording of a camp manifest into ``out/<id>/`` in parallel (in Rust,
     with the GIL released), as ``telemark batch``. A recording that fails is in the summary
     with its message; only a manifest that cannot be used raises. Returns a :class:`Batch`."""
@@ -244,6 +255,7 @@ def batch(manifest, out, *, jobs=None, shard=None, max_iterations=None, model=No
         model=model,
         resume=resume,
         report=report,
+        correlated_errors=bool(correlated_errors),
     )
     return Batch._from_native(done)
 

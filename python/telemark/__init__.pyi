@@ -120,5 +120,6 @@ def batch(
     model: str | None = None,
     resume: bool = False,
     report: bool = False,
+    correlated_errors: bool = False,
 ) -> Batch: ...
 def models() -> list[dict[str, Any]]: ...

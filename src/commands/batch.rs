@@ -65,6 +65,9 @@ pub struct BatchOptions {
     pub resume: bool,
     /// Also write the camp report `OUT/report.html` (after the jump analysis).
     pub report: bool,
+    /// Correct every estimate's σ for correlated measurement errors, as the manifest's
+    /// `correlated_errors` does.
+    pub correlated_errors: bool,
 }
 
 /// One estimate's outcome: a recording's, or one jump's of a session recording.
@@ -191,7 +194,7 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
         max_gap: d
             .max_gap
             .unwrap_or(crate::formats::recording::DEFAULT_MAX_GAP_S),
-        correlated_errors: d.correlated_errors,
+        correlated_errors: opts.correlated_errors || d.correlated_errors,
     };
     let chosen: Vec<&CampRecording> = camp
         .recordings

@@ -88,6 +88,7 @@ pub fn demo(opts: &DemoOptions) -> Result<()> {
             model: None,
             resume: false,
             report: false,
+            correlated_errors: false,
         },
     )?;
     let batched = t.elapsed();
