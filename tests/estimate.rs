@@ -60,6 +60,12 @@ fn run(args: &[String]) -> Output {
     telemark(&a)
 }
 
+/// `params.json` of the estimate in `dir`.
+fn params_in(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("params.json")).expect("params.json"))
+        .expect("JSON")
+}
+
 fn files_in(dir: &Path) -> Vec<String> {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return Vec::new();
@@ -409,10 +415,7 @@ fn analytic_and_central_difference_sensitivities_agree() {
         }
         let o = run(&args);
         assert!(o.status.success(), "{}", stderr(&o));
-        let v: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(out.join("params.json")).expect("params.json"),
-        )
-        .expect("JSON");
+        let v = params_in(&out);
         assert_eq!(v["sensitivities"], name);
         values.push(v);
     }
@@ -450,10 +453,7 @@ fn correlated_errors_correct_the_sigma_and_not_the_estimate() {
         }
         let o = run(&args);
         assert!(o.status.success(), "{}", stderr(&o));
-        let v: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(out.join("params.json")).expect("params.json"),
-        )
-        .expect("JSON");
+        let v = params_in(&out);
         let attitude = std::fs::read_to_string(out.join("attitude.csv")).expect("attitude.csv");
         outputs.push((v, attitude));
     }
@@ -518,10 +518,7 @@ fn batch_with_correlated_errors_corrects_every_recording() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     for id in ["a01-j01-left", "a01-j01-right"] {
-        let v: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(out.join(id).join("params.json")).expect("params.json"),
-        )
-        .expect("JSON");
+        let v = params_in(&out.join(id));
         assert!(v["error_correlation"]["kappa"].is_array(), "{id}");
         assert_eq!(v["provenance"]["settings"]["correlated_errors"], true);
     }
@@ -703,9 +700,7 @@ fn no_static_window_is_a_warning_and_an_explicit_field_replaces_the_model() {
         err.contains("warning: ") && err.contains("no static window"),
         "{err}"
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("read"))
-            .expect("JSON");
+    let v = params_in(&out);
     let log: Vec<&str> = v["log"]
         .as_array()
         .expect("log")
@@ -773,9 +768,7 @@ fn not_converging_is_reported_with_the_best_iterate() {
     let o = run(&args);
     assert!(o.status.success(), "not an error: {}", stderr(&o));
     assert!(stderr(&o).contains("not converged"), "{}", stderr(&o));
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("read"))
-            .expect("JSON");
+    let v = params_in(&out);
     assert_eq!(v["converged"], false);
     assert_eq!(v["iterations"], 1);
     assert!(
