@@ -805,14 +805,14 @@ pub fn limit_at<M: Model + ?Sized>(
     settings: &CramerRaoSettings,
 ) -> Result<Limit, EstimateError> {
     let mut obj = MlObjective::new(model, setup, CostMode::Pem, Sensitivities::Analytic);
-    let e = lm::Objective::evaluate(&mut obj, theta, true).unwrap_or_else(|never| match never {});
-    let information = e
-        .information
-        .filter(|i| i.iter().all(|v| v.is_finite()))
-        .ok_or_else(|| EstimateError::Optimiser("no information at θ".into()))?;
-    let cramer_rao =
-        lm::cramer_rao(theta, &information, &setup.bounds.at_bound(theta), settings)
-            .map_err(|e| EstimateError::Optimiser(format!("no Cramér-Rao bounds at θ: {e}")))?;
+    let cramer_rao = obj
+        .bounds_at(theta, &setup.bounds.at_bound(theta), settings)
+        .map_err(|e| {
+            EstimateError::Optimiser(match e {
+                CramerRaoError::NonFinite => "no information at θ".into(),
+                e => format!("no Cramér-Rao bounds at θ: {e}"),
+            })
+        })?;
     let cov = covariance_or_zero(Some(&cramer_rao), theta.len());
     let trajectory = obj.trajectory(theta, &cov)?;
     Ok(Limit {

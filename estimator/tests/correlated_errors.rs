@@ -101,7 +101,7 @@ fn correlated_magnetometer_errors_are_admitted_by_the_corrected_sigma() {
             .iter()
             .zip(&c.kappa)
             .filter(|(p, _)| p.name.starts_with("mag"))
-            .map(|(_, k)| *k)
+            .filter_map(|(_, k)| *k)
             .collect();
         kappas.extend(mag);
         let w = jump(seed, 0.0);

@@ -27,7 +27,8 @@ use telemark_models::Model;
 
 use super::objective::MlObjective;
 use super::{EstimateError, Setup, covariance_or_zero};
-use crate::lm::{self, CramerRao, CramerRaoError, CramerRaoSettings, Objective};
+use crate::lm::CramerRaoSettings;
+use crate::smoother::linalg::cholesky;
 
 /// At most this many rounds of κ from the innovations of the smoother with the variances κ
 /// times larger (see the module docs).
@@ -45,9 +46,9 @@ const VARIANCE_STEP: f64 = 0.1;
 /// ([`super::Settings::correlated_errors`]).
 #[derive(Debug, Clone)]
 pub struct ErrorCorrelation {
-    /// κ of every noise parameter, in the order of the noise layout's parameters (1 for an
-    /// input's noise, whose readings are not innovations).
-    pub kappa: Vec<f64>,
+    /// κ of every noise parameter, in the order of the noise layout's parameters; `None` for
+    /// an input's noise and the pseudo attitude's, which have no readings of their own.
+    pub kappa: Vec<Option<f64>>,
     /// The parameters' σ with the correction (the fit's Cramér-Rao σ stay in the estimate's
     /// `sigma`), `None` where there is none.
     pub sigma: Vec<Option<f64>>,
@@ -89,7 +90,7 @@ pub(super) fn corrected<M: Model + ?Sized>(
         }
     }
     let at_bound = setup.bounds.at_bound(theta);
-    let cramer_rao = bounds_at(obj, &scaled(setup, theta, &kappa), &at_bound, settings);
+    let cramer_rao = obj.bounds_at(&scaled(setup, theta, &kappa), &at_bound, settings);
     let cov = covariance_or_zero(cramer_rao.as_ref().ok(), theta.len());
     let excess: Vec<f64> = kappa.iter().map(|k| k - 1.0).collect();
     let largest = excess.iter().cloned().fold(0.0, f64::max);
@@ -105,8 +106,13 @@ pub(super) fn corrected<M: Model + ?Sized>(
             .zip(&minus)
             .map(|(p, m)| (p - m) / (2.0 * step))
             .collect();
+        let mut scratch = vec![0.0; nx * nx];
         for block in share.chunks_exact_mut(nx * nx) {
-            positive_part(block, nx);
+            // Positive definite (nearly every sample): nothing to clip, no decomposition.
+            scratch.copy_from_slice(block);
+            if cholesky(&mut scratch, nx).is_none() {
+                positive_part(block, nx);
+            }
         }
         share
     } else {
@@ -116,6 +122,13 @@ pub(super) fn corrected<M: Model + ?Sized>(
         Ok(c) => c.sigma,
         Err(_) => vec![None; theta.len()],
     };
+    let kappa = setup
+        .noise
+        .parameters
+        .iter()
+        .zip(kappa)
+        .map(|(p, k)| p.target.is_measured_output().then_some(k))
+        .collect();
     Ok((ErrorCorrelation { kappa, sigma }, cov, readings_share))
 }
 
@@ -147,24 +160,6 @@ fn scaled(setup: &Setup, theta: &[f64], factors: &[f64]) -> Vec<f64> {
         out[setup.noise.first + a] += 0.5 * f.ln();
     }
     out
-}
-
-/// The Cramér-Rao bounds of `obj` at θ, the entries of `at_bound` excluded.
-pub(super) fn bounds_at<M: Model + ?Sized>(
-    obj: &mut MlObjective<'_, M>,
-    theta: &[f64],
-    at_bound: &[bool],
-    settings: &CramerRaoSettings,
-) -> Result<CramerRao, CramerRaoError> {
-    let e = obj
-        .evaluate(theta, true)
-        .unwrap_or_else(|never| match never {});
-    match e.information {
-        Some(info) if info.iter().all(|v| v.is_finite()) => {
-            lm::cramer_rao(theta, &info, at_bound, settings)
-        }
-        _ => Err(CramerRaoError::NonFinite),
-    }
 }
 
 /// The integrated autocorrelation `κ = 1 + 2 Σ_{l≥1} ρ_l` of `series` (in order, mean

@@ -303,31 +303,28 @@ pub(super) fn finish<M: Model + ?Sized>(
         ..
     } = kept;
     let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
-    let (cr, trajectory, error_correlation) = if settings.correlated_errors
-        && !gated.noise.parameters.is_empty()
-    {
-        let (correlation, cov, share) =
-            correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
-        let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
-            Some(cr) => (cr, obj.trajectory_adding(&fit.theta, &cov, &share)?),
-            None => obj.bounds_and_trajectory_with(
-                &fit.theta,
-                &gated.bounds,
-                &settings.cramer_rao,
-                Some(cov),
-                &share,
-            )?,
+    // With the correction, the states are spread with its covariance and its share added.
+    let (error_correlation, spread_cov, share) =
+        if settings.correlated_errors && !gated.noise.parameters.is_empty() {
+            let (correlation, cov, share) =
+                correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
+            (Some(correlation), Some(cov), share)
+        } else {
+            (None, None, Vec::new())
         };
-        (cr, trajectory, Some(correlation))
-    } else {
-        let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
-            Some(cr) => {
-                let cov = covariance_or_zero(cr.as_ref().ok(), fit.theta.len());
-                (cr, obj.trajectory(&fit.theta, &cov)?)
-            }
-            None => obj.bounds_and_trajectory(&fit.theta, &gated.bounds, &settings.cramer_rao)?,
-        };
-        (cr, trajectory, None)
+    let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
+        Some(cr) => {
+            let cov =
+                spread_cov.unwrap_or_else(|| covariance_or_zero(cr.as_ref().ok(), fit.theta.len()));
+            (cr, obj.trajectory_adding(&fit.theta, &cov, &share)?)
+        }
+        None => obj.bounds_and_trajectory(
+            &fit.theta,
+            &gated.bounds,
+            &settings.cramer_rao,
+            spread_cov,
+            &share,
+        )?,
     };
     let n = fit.theta.len();
     let at_bound = gated.bounds.at_bound(&fit.theta);

@@ -207,6 +207,13 @@ pub enum NoiseTarget {
     Pseudo { outputs: Vec<usize> },
 }
 
+impl NoiseTarget {
+    /// Whether it is a sensor's measured output (not an input, not the pseudo attitude).
+    pub fn is_measured_output(&self) -> bool {
+        matches!(self, Self::Output { .. } | Self::OutputInClasses { .. })
+    }
+}
+
 /// The white noise of an input seen in its own readings: the residuals of polynomial fits over
 /// short disjoint windows, `Σ r² ~ σ² χ²` where the motion is smooth at the window's scale
 /// (see [`white_noise_terms`]).

@@ -924,7 +924,7 @@ fn bounds_and_trajectory_in_one_pass_equal_them_in_two() {
     let two = limit_at(&SkiEuler, &setup, &theta, &settings).expect("regular information");
     let mut obj = MlObjective::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
     let (cr, one) = obj
-        .bounds_and_trajectory(&theta, &setup.bounds, &settings)
+        .bounds_and_trajectory(&theta, &setup.bounds, &settings, None, &[])
         .expect("the smoother runs");
     let cr = cr.expect("regular information");
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());

@@ -3,7 +3,6 @@
 
 use super::*;
 use crate::formats::output::{ErrorCorrelationReport, KappaReport};
-use telemark_estimator::estimate::NoiseTarget;
 
 /// The 12 of [`PARAMETERS`] in their units, with their σ and relative σ. A model whose
 /// states are not the Euler angles (a quaternion) gives the initial attitude as its angle
@@ -140,15 +139,11 @@ fn error_correlation_report(r: &MlEstimate) -> Option<ErrorCorrelationReport> {
             .parameters
             .iter()
             .zip(&c.kappa)
-            .filter(|(p, _)| {
-                matches!(
-                    p.target,
-                    NoiseTarget::Output { .. } | NoiseTarget::OutputInClasses { .. }
-                )
-            })
-            .map(|(p, &kappa)| KappaReport {
-                name: p.name.clone(),
-                kappa,
+            .filter_map(|(p, kappa)| {
+                kappa.map(|kappa| KappaReport {
+                    name: p.name.clone(),
+                    kappa,
+                })
             })
             .collect(),
         parameters: (0..r.noise_layout.first)

@@ -5,7 +5,6 @@
 use telemark_models::{Model, Point};
 
 use super::*;
-use crate::estimate::NoiseTarget;
 use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
@@ -76,21 +75,11 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             return Ok(series);
         }
         let noise = layout.noise_at(theta);
-        let sensor: Vec<bool> = layout
-            .parameters
-            .iter()
-            .map(|p| {
-                matches!(
-                    p.target,
-                    NoiseTarget::Output { .. } | NoiseTarget::OutputInClasses { .. }
-                )
-            })
-            .collect();
         let directions: Vec<Option<usize>> = layout
             .directions
             .output
             .iter()
-            .map(|d| d.filter(|&a| sensor[a]))
+            .map(|d| d.filter(|&a| layout.parameters[a].target.is_measured_output()))
             .collect();
         let est = self.run_at(theta)?;
         for k in 0..est.len() {
@@ -232,6 +221,22 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         self.assemble(theta, spread.extra, have_sens)
     }
 
+    /// The Cramér-Rao bounds at θ from this objective's information, the entries of
+    /// `at_bound` excluded ([`CramerRaoError::NonFinite`] where the information is not finite).
+    pub fn bounds_at(
+        &mut self,
+        theta: &[f64],
+        at_bound: &[bool],
+        settings: &CramerRaoSettings,
+    ) -> Result<CramerRao, CramerRaoError> {
+        let e = crate::lm::Objective::evaluate(self, theta, true)
+            .unwrap_or_else(|never| match never {});
+        match e.information {
+            Some(info) => crate::lm::cramer_rao(theta, &info, at_bound, settings),
+            None => Err(CramerRaoError::NonFinite),
+        }
+    }
+
     /// `P^s_k` of every sample at θ, `N × nx × nx`.
     pub fn smoothed_covariances(&mut self, theta: &[f64]) -> Result<Vec<f64>, EstimateError> {
         let est = self.run_at(theta)?;
@@ -243,18 +248,9 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// The Cramér-Rao bounds at θ and the trajectory with the covariance they give, from one
     /// sensitivity pass: its forward part gives the information, its backward part the states'
     /// sensitivities. `pem` with exact sensitivities only (see [`AfterDerivatives`]).
+    /// The states are spread with `cov` instead of the bounds' covariance if it is given, and
+    /// `added` is added as in [`Self::trajectory_adding`].
     pub fn bounds_and_trajectory(
-        &mut self,
-        theta: &[f64],
-        bounds: &Bounds,
-        settings: &CramerRaoSettings,
-    ) -> Result<(Result<CramerRao, CramerRaoError>, Trajectory), EstimateError> {
-        self.bounds_and_trajectory_with(theta, bounds, settings, None, &[])
-    }
-
-    /// [`Self::bounds_and_trajectory`], the states spread with `cov` instead of the bounds'
-    /// covariance if it is given, and `added` as in [`Self::trajectory_adding`].
-    pub fn bounds_and_trajectory_with(
         &mut self,
         theta: &[f64],
         bounds: &Bounds,
@@ -380,12 +376,8 @@ impl Visit for Spread {
     }
 }
 
-/// `extra += added` (`added` empty: nothing).
-fn add_to(extra: &mut Vec<f64>, added: &[f64]) {
-    if added.is_empty() {
-        return;
-    }
-    extra.resize(added.len(), 0.0);
+/// `extra += added`, both `N × nx × nx` (`added` empty: nothing).
+fn add_to(extra: &mut [f64], added: &[f64]) {
     for (e, a) in extra.iter_mut().zip(added) {
         *e += a;
     }
