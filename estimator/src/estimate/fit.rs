@@ -187,7 +187,9 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
 }
 
 /// Rounds of the rule of [`robust`] on `base` from `fit` with the readings `flags` excludes:
-/// flag, exclude, refine, until the flags no longer change.
+/// flag, exclude, refine, until the flags no longer change or a refit decreases the cost by
+/// less than the optimiser's decrease tolerance (with noise parameters 0.01: a move of θ by
+/// about 0.1 σ).
 ///
 /// `fitted` is the objective `fit` was made with (on `base` without the readings of `flags`),
 /// whose smoother already ran at the fit's θ: the first round reads its innovations instead
@@ -222,7 +224,18 @@ fn gate<'a, M: Model + ?Sized>(
         fitted = None;
         let gated = base.without_readings(&flags, sensors);
         let (refined, _) = minimize(model, &gated, &fit.theta, settings)?;
+        let decrease = refined
+            .log
+            .first()
+            .map_or(0.0, |r| r.cost_before - refined.cost);
         fit = chain(fit, refined, base.theta0.len());
+        // A refit that moved the cost by what the optimiser itself calls nothing has settled
+        // the estimate; further rounds only extend the stretches over their flanks (the
+        // filter runs uncorrected through an excluded stretch, so its flanks' innovations grow
+        // by a few readings a round) and move it less still.
+        if decrease < settings.lm.decrease_tolerance {
+            break;
+        }
     }
     Ok((fit, flags, fitted))
 }

@@ -15,7 +15,10 @@
 //!    `1 −` [`GROW_PROBABILITY`] (a disturbance rises and falls smoothly; its flanks are less
 //!    extreme than its middle).
 //! 3. The flagged samples' sensor readings are excluded and the fit is refined from where it
-//!    stood; steps 1-3 repeat until the flagged set no longer changes (at most [`MAX_ROUNDS`]).
+//!    stood; steps 1-3 repeat until the flagged set no longer changes (at most [`MAX_ROUNDS`]),
+//!    or until a refit decreases the cost by less than the optimiser's decrease tolerance: the
+//!    estimate has settled, and further rounds would only extend the stretches over their
+//!    flanks.
 //!
 //! On a clean recording of `N` samples the first step flags anything with probability about
 //! `N · 1e-7` (0.05 % for a 45 s jump at 100 Hz). More than [`MAX_FLAGGED`] of the samples
