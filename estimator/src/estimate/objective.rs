@@ -103,6 +103,13 @@ pub(crate) fn engine<'a, M: Model + ?Sized>(s: Sensitivities) -> Box<dyn Engine<
 }
 
 impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
+    /// With the exact engine split between two threads from `split_from` directions on.
+    #[cfg(test)]
+    pub fn with_split_from(mut self, split_from: usize) -> Self {
+        self.engine = Box::new(Analytic::splitting_from(split_from));
+        self
+    }
+
     pub fn new(model: &'a M, setup: &'a Setup, mode: CostMode, sens: Sensitivities) -> Self {
         let z = &setup.measurements;
         let n = z.len();

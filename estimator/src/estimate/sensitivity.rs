@@ -11,7 +11,7 @@
 use telemark_models::Model;
 
 use super::Setup;
-use crate::smoother::tangent::{Tangent, TangentVisitor};
+use crate::smoother::tangent::{SPLIT_MIN_DIRECTIONS, Tangent, TangentVisitor, run_split};
 use crate::smoother::{
     Estimate, Measurements, Noise, Problem, Smoother, SmootherError, wrap_angle,
 };
@@ -192,9 +192,31 @@ pub(crate) trait Engine<M: Model + ?Sized> {
 
 /// Exact sensitivities from the tangent-linear smoother. The backward pass runs only when the
 /// residual is the smoothed one (`paper`) or the states are asked for.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub(crate) struct Analytic {
-    tangent: Tangent,
+    halves: [Tangent; 2],
+    /// Directions from which the pass is split between two threads ([`run_split`]).
+    pub split_from: usize,
+}
+
+impl Analytic {
+    /// Split from `split_from` directions on (tests compare the split pass with one run).
+    #[cfg(test)]
+    pub fn splitting_from(split_from: usize) -> Self {
+        Self {
+            split_from,
+            ..Self::default()
+        }
+    }
+}
+
+impl Default for Analytic {
+    fn default() -> Self {
+        Self {
+            halves: Default::default(),
+            split_from: SPLIT_MIN_DIRECTIONS,
+        }
+    }
 }
 
 /// Routes the tangent smoother's samples to the cost's residual and the states.
@@ -247,7 +269,9 @@ impl<M: Model + ?Sized> Engine<M> for Analytic {
             visit,
         };
         let noise = ctx.noise_at(theta);
-        self.tangent.run(
+        run_split(
+            &mut self.halves,
+            self.split_from,
             ctx.model,
             &ctx.problem(theta, &noise),
             est,

@@ -566,6 +566,37 @@ fn collected<M: Model>(
     obj.sensitivities(theta)
 }
 
+/// The exact pass split between two threads gives every sensitivity of one run, to the bit:
+/// the innovations' (forward pass) and the smoothed states' (backward pass) of every cost.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn the_split_sensitivity_pass_equals_one_run() {
+    let case = Case::light(Side::Left, 21);
+    let setup = case.setup(&Settings::default());
+    let theta = with_noise(&setup, near_truth(&case));
+    for mode in [CostMode::Pem, CostMode::Paper] {
+        let run = |split_from: usize| {
+            let mut obj = MlObjective::new(&SkiEuler, &setup, mode, Sensitivities::Analytic)
+                .with_split_from(split_from);
+            if mode != CostMode::Pem {
+                assert!(obj.relax_now(&theta));
+            }
+            obj.sensitivities(&theta)
+        };
+        let (one, split) = (run(usize::MAX), run(2));
+        assert!(one.dres.iter().any(|v| *v != 0.0));
+        assert!(
+            one.dres == split.dres,
+            "{mode:?}: residual sensitivities differ"
+        );
+        assert!(
+            one.dcov == split.dcov,
+            "{mode:?}: covariance sensitivities differ"
+        );
+        assert!(one.dxs == split.dxs, "{mode:?}: state sensitivities differ");
+    }
+}
+
 /// Analytic vs central differences for every residual, innovation-covariance and smoothed-state
 /// sensitivity of `mode`; most significant entries must be checked.
 fn analytic_matches_central<M: Model>(model: &M, setup: &Setup, theta: &[f64], label: &str) {

@@ -48,6 +48,9 @@
 //! the run at the same θ; only the RK4 stages and the output Jacobians are evaluated again.
 //! Wrapping angle residuals does not change their derivatives.
 //!
+//! The recursion is linear in the directions, so [`run_split`] carries half of them on each of
+//! two threads and joins their blocks.
+//!
 //! Memory: the forward pass alone keeps `O(nθ nx²)` numbers; with the backward pass it stores
 //! `N nx nθ` numbers (17 MB for 10 min at 100 Hz with the ski model).
 
@@ -79,6 +82,7 @@ pub(crate) struct Tangent {
     np: usize,
     ny: usize,
     nt: usize,
+    cols: Columns,
     var_u: Vec<f64>,
     /// `Q_u` of one interval (`var_u` of its class plus its extra variance).
     var_k: Vec<f64>,
@@ -155,16 +159,39 @@ const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
 
 /// `block[r, nx + l] += src[r, l]`: adds a derivative with respect to the parameters (`rows × np`,
 /// row-major) to the parameter columns of a `rows × nθ` direction block, i.e. `src · E_p`.
-fn add_parameter_columns(block: &mut [f64], src: &[f64], nx: usize, nt: usize) {
+fn add_parameter_columns(block: &mut [f64], src: &[f64], cols: &Columns) {
+    let nt = cols.width;
     let rows = block.len() / nt;
     if rows == 0 || src.is_empty() {
         return;
     }
     let np = src.len() / rows;
+    // The parameter directions nx..nx + np that this block holds.
+    let (lo, hi) = (cols.nx.max(cols.first), (cols.nx + np).min(cols.first + nt));
+    if lo >= hi {
+        return;
+    }
+    let (b0, s0) = (lo - cols.first, lo - cols.nx);
     for (row, s) in block.chunks_exact_mut(nt).zip(src.chunks_exact(np)) {
-        for (b, v) in row[nx..nx + np].iter_mut().zip(s) {
+        for (b, v) in row[b0..b0 + hi - lo].iter_mut().zip(&s[s0..s0 + hi - lo]) {
             *b += v;
         }
+    }
+}
+
+/// The directions of θ a [`Tangent`] carries: `width` of them from `first`, so that two
+/// workspaces can each carry half (see [`run_split`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Columns {
+    nx: usize,
+    first: usize,
+    width: usize,
+}
+
+impl Columns {
+    /// The local column of direction `a`, if this workspace carries it.
+    fn local(&self, a: usize) -> Option<usize> {
+        (a >= self.first && a < self.first + self.width).then(|| a - self.first)
     }
 }
 
@@ -220,11 +247,16 @@ impl Tangent {
         model: &M,
         n: usize,
         classes: usize,
-        n_noise: usize,
+        columns: std::ops::Range<usize>,
         backward: bool,
     ) {
         let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
-        let nt = nx + np + n_noise;
+        let nt = columns.len();
+        self.cols = Columns {
+            nx,
+            first: columns.start,
+            width: nt,
+        };
         let nq = nx + nu;
         (self.nx, self.nu, self.np, self.ny, self.nt) = (nx, nu, np, ny, nt);
         self.rows.resize(ny, 0);
@@ -303,11 +335,25 @@ impl Tangent {
         backward: bool,
         visit: &mut dyn TangentVisitor,
     ) -> Result<(), SmootherError> {
+        self.run_columns(model, pr, est, backward, 0..directions(model, pr), visit)
+    }
+
+    /// As [`Self::run`], along the directions `columns` of θ only: the visited blocks have
+    /// `columns.len()` columns.
+    fn run_columns<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        pr: &Problem,
+        est: &Estimate,
+        backward: bool,
+        columns: std::ops::Range<usize>,
+        visit: &mut dyn TangentVisitor,
+    ) -> Result<(), SmootherError> {
         let n = est.len();
         let classes = noise_classes(model, pr.noise);
-        let n_noise = pr.noise_directions.map_or(0, |d| d.count);
-        self.resize(model, n, classes, n_noise, backward);
+        self.resize(model, n, classes, columns, backward);
         let (nx, nu, nt) = (self.nx, self.nu, self.nt);
+        let cols = self.cols;
         for (v, s) in self.var_u.iter_mut().zip(&pr.noise.input_std) {
             *v = s * s;
         }
@@ -316,7 +362,9 @@ impl Tangent {
         }
         self.dxp.fill(0.0);
         for i in 0..nx {
-            self.dxp[i * nt + i] = 1.0;
+            if let Some(c) = cols.local(i) {
+                self.dxp[i * nt + c] = 1.0;
+            }
         }
         self.dpp.fill(0.0);
         for k in 0..n {
@@ -355,6 +403,7 @@ impl Tangent {
         visit: &mut dyn TangentVisitor,
     ) -> Result<(), SmootherError> {
         let (nx, nu, np, ny, nt) = (self.nx, self.nu, self.np, self.ny, self.nt);
+        let cols = self.cols;
         let mask = est.observed(k);
         let m = mask.count_ones() as usize;
         if m == 0 {
@@ -388,8 +437,7 @@ impl Tangent {
             add_parameter_columns(
                 &mut dnu[r * nt..(r + 1) * nt],
                 &self.gp[i * np..(i + 1) * np],
-                nx,
-                nt,
+                &cols,
             );
         }
         for v in dnu.iter_mut() {
@@ -407,7 +455,7 @@ impl Tangent {
                 nx,
                 nt,
             );
-            add_parameter_columns(out, &self.tgxp[i * nx * np..(i + 1) * nx * np], nx, nt);
+            add_parameter_columns(out, &self.tgxp[i * nx * np..(i + 1) * nx * np], &cols);
         }
         // V[i] = H DP[i] (nx × m × nθ), DS = H V + W + Wᵀ with W[r] = H P DH[r].
         let v = &mut self.v[..nx * m * nt];
@@ -454,8 +502,8 @@ impl Tangent {
         let noise0 = nx + np;
         if let Some(dirs) = noise_rows {
             for (r, &i) in rows.iter().enumerate() {
-                if let Some(a) = dirs[i] {
-                    ds[(r * m + r) * nt + noise0 + a] += 2.0 * self.var_y[class * ny + i];
+                if let Some(c) = dirs[i].and_then(|a| cols.local(noise0 + a)) {
+                    ds[(r * m + r) * nt + c] += 2.0 * self.var_y[class * ny + i];
                 }
             }
         }
@@ -531,9 +579,9 @@ impl Tangent {
         // + K DR Kᵀ, the Joseph form's measurement-noise term.
         if let Some(dirs) = noise_rows {
             for (r, &i) in rows.iter().enumerate() {
-                if let Some(a) = dirs[i] {
+                if let Some(c) = dirs[i].and_then(|a| cols.local(noise0 + a)) {
                     let dr = 2.0 * self.var_y[class * ny + i];
-                    add_rank_one(&mut self.dpf, gain, m, r, dr, nx, nt, noise0 + a);
+                    add_rank_one(&mut self.dpf, gain, m, r, dr, nx, nt, c);
                 }
             }
         }
@@ -586,6 +634,7 @@ impl Tangent {
         h: f64,
     ) -> Result<(), &'static str> {
         let (nx, nu, nt) = (self.nx, self.nu, self.nt);
+        let cols = self.cols;
         let nq = nx + nu;
         self.dj.fill(0.0);
         for stage in 0..4 {
@@ -638,12 +687,12 @@ impl Tangent {
             }
             // δk = A δxs + C E_p
             mul(&self.fx, &self.dxs, &mut self.dkv, nx, nx, nt);
-            add_parameter_columns(&mut self.dkv, &self.fp, nx, nt);
+            add_parameter_columns(&mut self.dkv, &self.fp, &cols);
             // δA = T^xx δxs + T^xp E_p, δB = T^ux δxs + T^up E_p
             mul(&self.txx, &self.dxs, &mut self.dfx, nx * nx, nx, nt);
             mul(&self.tux, &self.dxs, &mut self.dfu, nx * nu, nx, nt);
-            add_parameter_columns(&mut self.dfx, &self.txp, nx, nt);
-            add_parameter_columns(&mut self.dfu, &self.tup, nx, nt);
+            add_parameter_columns(&mut self.dfx, &self.txp, &cols);
+            add_parameter_columns(&mut self.dfu, &self.tup, &cols);
             // δdk M [i] = (D M)ᵀ δA[i] + M_uᵀ δB[i] (+ c A (δdk_{i−1} M))
             let nc = self.nc;
             let proj = &self.proj[..nq * nc];
@@ -719,11 +768,12 @@ impl Tangent {
         backward: bool,
     ) {
         let (nx, nu, np, nt) = (self.nx, self.nu, self.np, self.nt);
+        let cols = self.cols;
         let phi = est.phi(k);
         let dxdp = est.dxdp(k);
         // Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
         mul(phi, &self.dxf, &mut self.dxp, nx, nx, nt);
-        add_parameter_columns(&mut self.dxp, dxdp, nx, nt);
+        add_parameter_columns(&mut self.dxp, dxdp, &cols);
         // B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ: the first nx columns of [DΦ DΓ] M.
         let nc = self.nc;
         for i in 0..nx {
@@ -738,9 +788,9 @@ impl Tangent {
         if let Some(dirs) = noise {
             let gamma = est.gamma(k);
             for j in 0..nu {
-                if let Some(a) = dirs.input[class * nu + j] {
+                if let Some(c) = dirs.input[class * nu + j].and_then(|a| cols.local(nx + np + a)) {
                     let dq = 2.0 * self.var_u[class * nu + j];
-                    add_rank_one(&mut self.dpp, gamma, nu, j, dq, nx, nt, nx + np + a);
+                    add_rank_one(&mut self.dpp, gamma, nu, j, dq, nx, nt, c);
                 }
             }
         }
@@ -805,6 +855,7 @@ impl Tangent {
         visit: &mut dyn TangentVisitor,
     ) -> Result<(), SmootherError> {
         let (nx, nu, np, ny, nt) = (self.nx, self.nu, self.np, self.ny, self.nt);
+        let cols = self.cols;
         let n = est.len();
         let blk = nx * nt;
         for k in (0..n).rev() {
@@ -842,7 +893,7 @@ impl Tangent {
                 for (r, i) in (0..ny).filter(|i| mask >> i & 1 == 1).enumerate() {
                     let out = &mut self.dres[r * nt..(r + 1) * nt];
                     mul(&self.gx[i * nx..(i + 1) * nx], &self.dxs_k, out, 1, nx, nt);
-                    add_parameter_columns(out, &self.gp[i * np..(i + 1) * np], nx, nt);
+                    add_parameter_columns(out, &self.gp[i * np..(i + 1) * np], &cols);
                     for v in out.iter_mut() {
                         *v = -*v;
                     }
@@ -853,4 +904,163 @@ impl Tangent {
         }
         Ok(())
     }
+}
+
+/// The number of directions of θ: initial states, parameters, noise parameters.
+fn directions<M: Model + ?Sized>(model: &M, pr: &Problem) -> usize {
+    model.nx() + model.np() + pr.noise_directions.map_or(0, |d| d.count)
+}
+
+/// Fewer directions than this are not split: each half evaluates the model's second
+/// derivatives again, which does not shrink with the directions, and the halves' blocks are
+/// copied and joined. Measured: a simulated camp of jumps (about 20 directions) runs no faster
+/// split; a BROAD trial with `imu_9d` (32 directions) 1.3× faster.
+pub(crate) const SPLIT_MIN_DIRECTIONS: usize = 24;
+/// Visits sent from a half to the merging thread at a time.
+const CHUNK: usize = 256;
+
+/// What a half of the directions hands over, sample by sample.
+enum Visited {
+    Innovation {
+        k: usize,
+        dnu: Vec<f64>,
+        ds: Vec<f64>,
+    },
+    ForwardDone,
+    Smoothed {
+        k: usize,
+        dxs: Vec<f64>,
+        dres: Vec<f64>,
+    },
+}
+
+/// Sends the visits of one half in chunks.
+struct Relay {
+    chunk: Vec<Visited>,
+    to: std::sync::mpsc::SyncSender<Vec<Visited>>,
+}
+
+impl Relay {
+    fn push(&mut self, v: Visited) {
+        self.chunk.push(v);
+        if self.chunk.len() == CHUNK {
+            self.flush();
+        }
+    }
+
+    /// A merging thread that has stopped (the other half failed) receives nothing more.
+    fn flush(&mut self) {
+        let chunk = std::mem::replace(&mut self.chunk, Vec::with_capacity(CHUNK));
+        let _ = self.to.send(chunk);
+    }
+}
+
+impl TangentVisitor for Relay {
+    fn innovation(&mut self, k: usize, dnu: &[f64], ds: &[f64]) {
+        self.push(Visited::Innovation {
+            k,
+            dnu: dnu.to_vec(),
+            ds: ds.to_vec(),
+        });
+    }
+
+    fn forward_done(&mut self) {
+        self.push(Visited::ForwardDone);
+    }
+
+    fn smoothed(&mut self, k: usize, dxs: &[f64], dres: &[f64]) {
+        self.push(Visited::Smoothed {
+            k,
+            dxs: dxs.to_vec(),
+            dres: dres.to_vec(),
+        });
+    }
+}
+
+/// `out` = the rows of `a` (`wa` columns each) followed column-wise by those of `b` (`wb`).
+fn join_columns(a: &[f64], b: &[f64], wa: usize, wb: usize, out: &mut Vec<f64>) {
+    out.clear();
+    for (ra, rb) in a.chunks_exact(wa).zip(b.chunks_exact(wb)) {
+        out.extend_from_slice(ra);
+        out.extend_from_slice(rb);
+    }
+}
+
+/// As [`Tangent::run`], with the directions split between two threads, each with its own
+/// workspace of `halves`, and their blocks joined on this thread for `visit`, in the order
+/// [`Tangent::run`] visits them. The directions are independent in the recursion, so the
+/// joined blocks are those of one run, to the bit. With fewer than `split_from` directions,
+/// or on a thread of a rayon pool (a batch, whose other recordings keep the cores busy), it
+/// is one run.
+pub(crate) fn run_split<M: Model + ?Sized>(
+    halves: &mut [Tangent; 2],
+    split_from: usize,
+    model: &M,
+    pr: &Problem,
+    est: &Estimate,
+    backward: bool,
+    visit: &mut dyn TangentVisitor,
+) -> Result<(), SmootherError> {
+    let nt = directions(model, pr);
+    if nt < split_from.max(2) || rayon::current_thread_index().is_some() {
+        return halves[0].run(model, pr, est, backward, visit);
+    }
+    let mid = nt / 2;
+    let (wa, wb) = (mid, nt - mid);
+    let [first, second] = halves;
+    std::thread::scope(|scope| {
+        let (to_a, from_a) = std::sync::mpsc::sync_channel(4);
+        let (to_b, from_b) = std::sync::mpsc::sync_channel(4);
+        let handles: Vec<_> = [(first, 0..mid, to_a), (second, mid..nt, to_b)]
+            .into_iter()
+            .map(|(tangent, columns, to)| {
+                scope.spawn(move || {
+                    let mut relay = Relay {
+                        chunk: Vec::with_capacity(CHUNK),
+                        to,
+                    };
+                    let result = tangent.run_columns(model, pr, est, backward, columns, &mut relay);
+                    relay.flush();
+                    result
+                })
+            })
+            .collect();
+        let (mut block, mut second_block) = (Vec::new(), Vec::new());
+        while let (Ok(chunk_a), Ok(chunk_b)) = (from_a.recv(), from_b.recv()) {
+            for pair in chunk_a.into_iter().zip(chunk_b) {
+                match pair {
+                    (
+                        Visited::Innovation { k, dnu, ds },
+                        Visited::Innovation {
+                            dnu: dnu_b,
+                            ds: ds_b,
+                            ..
+                        },
+                    ) => {
+                        join_columns(&dnu, &dnu_b, wa, wb, &mut block);
+                        join_columns(&ds, &ds_b, wa, wb, &mut second_block);
+                        visit.innovation(k, &block, &second_block);
+                    }
+                    (Visited::ForwardDone, Visited::ForwardDone) => visit.forward_done(),
+                    (
+                        Visited::Smoothed { k, dxs, dres },
+                        Visited::Smoothed {
+                            dxs: dxs_b,
+                            dres: dres_b,
+                            ..
+                        },
+                    ) => {
+                        join_columns(&dxs, &dxs_b, wa, wb, &mut block);
+                        join_columns(&dres, &dres_b, wa, wb, &mut second_block);
+                        visit.smoothed(k, &block, &second_block);
+                    }
+                    _ => unreachable!("both halves visit the same samples in the same order"),
+                }
+            }
+        }
+        drop((from_a, from_b));
+        handles
+            .into_iter()
+            .try_for_each(|h| h.join().expect("a tangent half does not panic"))
+    })
 }
