@@ -919,19 +919,19 @@ pub(crate) const SPLIT_MIN_DIRECTIONS: usize = 24;
 /// Visits sent from a half to the merging thread at a time.
 const CHUNK: usize = 256;
 
-/// What a half of the directions hands over, sample by sample.
-enum Visited {
-    Innovation {
-        k: usize,
-        dnu: Vec<f64>,
-        ds: Vec<f64>,
-    },
+/// Which [`TangentVisitor`] method a visit is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum VisitKind {
+    Innovation,
     ForwardDone,
-    Smoothed {
-        k: usize,
-        dxs: Vec<f64>,
-        dres: Vec<f64>,
-    },
+    Smoothed,
+}
+
+/// What a half of the directions hands over, sample by sample: the method's two blocks.
+struct Visited {
+    kind: VisitKind,
+    k: usize,
+    blocks: [Vec<f64>; 2],
 }
 
 /// Sends the visits of one half in chunks.
@@ -941,8 +941,12 @@ struct Relay {
 }
 
 impl Relay {
-    fn push(&mut self, v: Visited) {
-        self.chunk.push(v);
+    fn push(&mut self, kind: VisitKind, k: usize, first: &[f64], second: &[f64]) {
+        self.chunk.push(Visited {
+            kind,
+            k,
+            blocks: [first.to_vec(), second.to_vec()],
+        });
         if self.chunk.len() == CHUNK {
             self.flush();
         }
@@ -957,23 +961,15 @@ impl Relay {
 
 impl TangentVisitor for Relay {
     fn innovation(&mut self, k: usize, dnu: &[f64], ds: &[f64]) {
-        self.push(Visited::Innovation {
-            k,
-            dnu: dnu.to_vec(),
-            ds: ds.to_vec(),
-        });
+        self.push(VisitKind::Innovation, k, dnu, ds);
     }
 
     fn forward_done(&mut self) {
-        self.push(Visited::ForwardDone);
+        self.push(VisitKind::ForwardDone, 0, &[], &[]);
     }
 
     fn smoothed(&mut self, k: usize, dxs: &[f64], dres: &[f64]) {
-        self.push(Visited::Smoothed {
-            k,
-            dxs: dxs.to_vec(),
-            dres: dres.to_vec(),
-        });
+        self.push(VisitKind::Smoothed, k, dxs, dres);
     }
 }
 
@@ -1027,34 +1023,17 @@ pub(crate) fn run_split<M: Model + ?Sized>(
             .collect();
         let (mut block, mut second_block) = (Vec::new(), Vec::new());
         while let (Ok(chunk_a), Ok(chunk_b)) = (from_a.recv(), from_b.recv()) {
-            for pair in chunk_a.into_iter().zip(chunk_b) {
-                match pair {
-                    (
-                        Visited::Innovation { k, dnu, ds },
-                        Visited::Innovation {
-                            dnu: dnu_b,
-                            ds: ds_b,
-                            ..
-                        },
-                    ) => {
-                        join_columns(&dnu, &dnu_b, wa, wb, &mut block);
-                        join_columns(&ds, &ds_b, wa, wb, &mut second_block);
-                        visit.innovation(k, &block, &second_block);
-                    }
-                    (Visited::ForwardDone, Visited::ForwardDone) => visit.forward_done(),
-                    (
-                        Visited::Smoothed { k, dxs, dres },
-                        Visited::Smoothed {
-                            dxs: dxs_b,
-                            dres: dres_b,
-                            ..
-                        },
-                    ) => {
-                        join_columns(&dxs, &dxs_b, wa, wb, &mut block);
-                        join_columns(&dres, &dres_b, wa, wb, &mut second_block);
-                        visit.smoothed(k, &block, &second_block);
-                    }
-                    _ => unreachable!("both halves visit the same samples in the same order"),
+            for (a, b) in chunk_a.into_iter().zip(chunk_b) {
+                debug_assert!(
+                    a.kind == b.kind && a.k == b.k,
+                    "both halves visit the same samples in the same order"
+                );
+                join_columns(&a.blocks[0], &b.blocks[0], wa, wb, &mut block);
+                join_columns(&a.blocks[1], &b.blocks[1], wa, wb, &mut second_block);
+                match a.kind {
+                    VisitKind::Innovation => visit.innovation(a.k, &block, &second_block),
+                    VisitKind::ForwardDone => visit.forward_done(),
+                    VisitKind::Smoothed => visit.smoothed(a.k, &block, &second_block),
                 }
             }
         }
