@@ -60,6 +60,13 @@ fn run(args: &[String]) -> Output {
     telemark(&a)
 }
 
+/// `telemark batch MANIFEST --out OUT` and the further arguments `more`.
+fn batch(manifest: &Path, out: &Path, more: &[&str]) -> Output {
+    let mut args = vec!["batch", s(manifest), "--out", s(out)];
+    args.extend_from_slice(more);
+    telemark(&args)
+}
+
 /// `params.json` of the estimate in `dir`.
 fn params_in(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("params.json")).expect("params.json"))
@@ -262,14 +269,7 @@ fn batch_goes_past_a_broken_recording_and_shards_cover_the_camp_once() {
     corrupt(&camp.join("a01-j02-left.csv"), 100, 5, "abc");
 
     let out = dir.path().join("out");
-    let o = telemark(&[
-        "batch",
-        s(&camp.join("camp.toml")),
-        "--out",
-        s(&out),
-        "--jobs",
-        "2",
-    ]);
+    let o = batch(&camp.join("camp.toml"), &out, &["--jobs", "2"]);
     assert!(!o.status.success(), "a failed recording fails the batch");
     let err = stderr(&o);
     assert!(err.contains("1 of 4 recordings failed"), "{err}");
@@ -321,14 +321,7 @@ fn batch_goes_past_a_broken_recording_and_shards_cover_the_camp_once() {
     let sharded = dir.path().join("sharded");
     let mut seen = Vec::new();
     for shard in ["1/2", "2/2"] {
-        let o = telemark(&[
-            "batch",
-            s(&camp.join("camp.toml")),
-            "--out",
-            s(&sharded),
-            "--shard",
-            shard,
-        ]);
+        let o = batch(&camp.join("camp.toml"), &sharded, &["--shard", shard]);
         let name = format!("summary-{}-of-2.csv", &shard[..1]);
         let mut reader = csv::Reader::from_path(sharded.join(&name)).expect(&name);
         let ids: Vec<String> = reader
@@ -356,14 +349,7 @@ fn batch_goes_past_a_broken_recording_and_shards_cover_the_camp_once() {
         ]
     );
     assert!(!sharded.join("summary.csv").exists());
-    let bad = telemark(&[
-        "batch",
-        s(&camp.join("camp.toml")),
-        "--out",
-        s(&sharded),
-        "--shard",
-        "0/2",
-    ]);
+    let bad = batch(&camp.join("camp.toml"), &sharded, &["--shard", "0/2"]);
     assert!(!bad.status.success());
     assert!(stderr(&bad).contains("1-based"), "{}", stderr(&bad));
 }
@@ -507,15 +493,11 @@ fn correlated_errors_correct_the_sigma_and_not_the_estimate() {
 fn batch_with_correlated_errors_corrects_every_recording() {
     let (dir, camp) = small_camp();
     let out = dir.path().join("out");
-    let o = telemark(&[
-        "batch",
-        s(&camp.join("camp.toml")),
-        "--out",
-        s(&out),
-        "--jobs",
-        "1",
-        "--correlated-errors",
-    ]);
+    let o = batch(
+        &camp.join("camp.toml"),
+        &out,
+        &["--jobs", "1", "--correlated-errors"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     for id in ["a01-j01-left", "a01-j01-right"] {
         let v = params_in(&out.join(id));
@@ -777,14 +759,11 @@ fn not_converging_is_reported_with_the_best_iterate() {
     );
 
     let batch_out = dir.path().join("batch");
-    let o = telemark(&[
-        "batch",
-        s(&camp.join("camp.toml")),
-        "--out",
-        s(&batch_out),
-        "--max-iterations",
-        "1",
-    ]);
+    let o = batch(
+        &camp.join("camp.toml"),
+        &batch_out,
+        &["--max-iterations", "1"],
+    );
     assert!(
         o.status.success(),
         "not converged is not failed: {}",
@@ -820,12 +799,7 @@ fn a_camp_simulated_for_a_model_is_batched_with_it_and_scored_against_its_truth(
         "{manifest}"
     );
     let results = dir.path().join("results");
-    let out = telemark(&[
-        "batch",
-        s(&dir.path().join("camp.toml")),
-        "--out",
-        s(&results),
-    ]);
+    let out = batch(&dir.path().join("camp.toml"), &results, &[]);
     assert!(out.status.success(), "{}", stderr(&out));
     for ski in ["left", "right"] {
         let id = format!("a01-j01-{ski}");
