@@ -196,7 +196,7 @@ pub(crate) trait Engine<M: Model + ?Sized> {
 pub(crate) struct Analytic {
     halves: [Tangent; 2],
     /// Directions from which the pass is split between two threads ([`run_split`]).
-    pub split_from: usize,
+    split_from: usize,
 }
 
 impl Analytic {

@@ -927,35 +927,36 @@ enum VisitKind {
     Smoothed,
 }
 
-/// What a half of the directions hands over, sample by sample: the method's two blocks.
-struct Visited {
-    kind: VisitKind,
-    k: usize,
-    blocks: [Vec<f64>; 2],
+/// Visits of one half, handed over together: per visit its kind, sample and the lengths of
+/// its two blocks, whose entries follow one another in `data`. The merging thread hands each
+/// chunk back, so that after the first few the pass allocates nothing per sample.
+#[derive(Default)]
+struct Chunk {
+    visits: Vec<(VisitKind, usize, usize, usize)>,
+    data: Vec<f64>,
 }
 
-/// Sends the visits of one half in chunks.
+/// Sends the visits of one half in chunks, reusing those the merging thread hands back.
 struct Relay {
-    chunk: Vec<Visited>,
-    to: std::sync::mpsc::SyncSender<Vec<Visited>>,
+    chunk: Chunk,
+    to: std::sync::mpsc::SyncSender<Chunk>,
+    spare: std::sync::mpsc::Receiver<Chunk>,
 }
 
 impl Relay {
     fn push(&mut self, kind: VisitKind, k: usize, first: &[f64], second: &[f64]) {
-        self.chunk.push(Visited {
-            kind,
-            k,
-            blocks: [first.to_vec(), second.to_vec()],
-        });
-        if self.chunk.len() == CHUNK {
+        self.chunk.visits.push((kind, k, first.len(), second.len()));
+        self.chunk.data.extend_from_slice(first);
+        self.chunk.data.extend_from_slice(second);
+        if self.chunk.visits.len() == CHUNK {
             self.flush();
         }
     }
 
     /// A merging thread that has stopped (the other half failed) receives nothing more.
     fn flush(&mut self) {
-        let chunk = std::mem::replace(&mut self.chunk, Vec::with_capacity(CHUNK));
-        let _ = self.to.send(chunk);
+        let next = self.spare.try_recv().unwrap_or_default();
+        let _ = self.to.send(std::mem::replace(&mut self.chunk, next));
     }
 }
 
@@ -1005,36 +1006,52 @@ pub(crate) fn run_split<M: Model + ?Sized>(
     let (wa, wb) = (mid, nt - mid);
     let [first, second] = halves;
     std::thread::scope(|scope| {
-        let (to_a, from_a) = std::sync::mpsc::sync_channel(4);
-        let (to_b, from_b) = std::sync::mpsc::sync_channel(4);
-        let handles: Vec<_> = [(first, 0..mid, to_a), (second, mid..nt, to_b)]
-            .into_iter()
-            .map(|(tangent, columns, to)| {
-                scope.spawn(move || {
-                    let mut relay = Relay {
-                        chunk: Vec::with_capacity(CHUNK),
-                        to,
-                    };
-                    let result = tangent.run_columns(model, pr, est, backward, columns, &mut relay);
-                    relay.flush();
-                    result
-                })
+        let (to_a, from_a) = std::sync::mpsc::sync_channel::<Chunk>(4);
+        let (to_b, from_b) = std::sync::mpsc::sync_channel::<Chunk>(4);
+        let (back_a, spare_a) = std::sync::mpsc::channel::<Chunk>();
+        let (back_b, spare_b) = std::sync::mpsc::channel::<Chunk>();
+        let handles: Vec<_> = [
+            (first, 0..mid, to_a, spare_a),
+            (second, mid..nt, to_b, spare_b),
+        ]
+        .into_iter()
+        .map(|(tangent, columns, to, spare)| {
+            scope.spawn(move || {
+                let mut relay = Relay {
+                    chunk: Chunk::default(),
+                    to,
+                    spare,
+                };
+                let result = tangent.run_columns(model, pr, est, backward, columns, &mut relay);
+                relay.flush();
+                result
             })
-            .collect();
+        })
+        .collect();
         let (mut block, mut second_block) = (Vec::new(), Vec::new());
-        while let (Ok(chunk_a), Ok(chunk_b)) = (from_a.recv(), from_b.recv()) {
-            for (a, b) in chunk_a.into_iter().zip(chunk_b) {
+        while let (Ok(mut chunk_a), Ok(mut chunk_b)) = (from_a.recv(), from_b.recv()) {
+            let (mut at_a, mut at_b) = (0, 0);
+            for (&(kind, k, a0, a1), &(kind_b, k_b, b0, b1)) in
+                chunk_a.visits.iter().zip(&chunk_b.visits)
+            {
                 debug_assert!(
-                    a.kind == b.kind && a.k == b.k,
+                    kind == kind_b && k == k_b,
                     "both halves visit the same samples in the same order"
                 );
-                join_columns(&a.blocks[0], &b.blocks[0], wa, wb, &mut block);
-                join_columns(&a.blocks[1], &b.blocks[1], wa, wb, &mut second_block);
-                match a.kind {
-                    VisitKind::Innovation => visit.innovation(a.k, &block, &second_block),
+                let (a, b) = (&chunk_a.data[at_a..], &chunk_b.data[at_b..]);
+                join_columns(&a[..a0], &b[..b0], wa, wb, &mut block);
+                join_columns(&a[a0..a0 + a1], &b[b0..b0 + b1], wa, wb, &mut second_block);
+                (at_a, at_b) = (at_a + a0 + a1, at_b + b0 + b1);
+                match kind {
+                    VisitKind::Innovation => visit.innovation(k, &block, &second_block),
                     VisitKind::ForwardDone => visit.forward_done(),
-                    VisitKind::Smoothed => visit.smoothed(a.k, &block, &second_block),
+                    VisitKind::Smoothed => visit.smoothed(k, &block, &second_block),
                 }
+            }
+            for (chunk, back) in [(&mut chunk_a, &back_a), (&mut chunk_b, &back_b)] {
+                chunk.visits.clear();
+                chunk.data.clear();
+                let _ = back.send(std::mem::take(chunk));
             }
         }
         drop((from_a, from_b));
