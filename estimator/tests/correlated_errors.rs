@@ -9,6 +9,7 @@
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
 use telemark_estimator::estimate::{
     self, HillGeometry, MlEstimate, Phases, Recording, Settings, prepare, simulated_constants,
 };
@@ -80,32 +81,41 @@ fn squared_ratios(jump: &SimulatedJump, r: &MlEstimate) -> (f64, usize) {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn correlated_magnetometer_errors_are_admitted_by_the_corrected_sigma() {
-    let seeds = 0..4;
+    // The twelve estimates are independent: one per core (each then runs on one thread).
+    let cases: Vec<_> = (0..4u64)
+        .flat_map(|seed| [(seed, PHI, false), (seed, PHI, true), (seed, 0.0, true)])
+        .collect();
+    let runs: Vec<_> = cases
+        .into_par_iter()
+        .map(|(seed, phi, correlated)| {
+            let j = jump(seed, phi);
+            let r = estimate(&j, correlated);
+            (phi, correlated, squared_ratios(&j, &r), r)
+        })
+        .collect();
     let mut white = (0.0, 0);
     let mut plain = (0.0, 0);
     let mut corrected = (0.0, 0);
     let mut kappas = Vec::new();
-    let add = |acc: &mut (f64, usize), (s, n): (f64, usize)| {
+    for (phi, correlated, (s, n), r) in runs {
+        let acc = match (phi == 0.0, correlated) {
+            (true, _) => &mut white,
+            (false, false) => &mut plain,
+            (false, true) => &mut corrected,
+        };
         acc.0 += s;
         acc.1 += n;
-    };
-    for seed in seeds {
-        let j = jump(seed, PHI);
-        add(&mut plain, squared_ratios(&j, &estimate(&j, false)));
-        let r = estimate(&j, true);
-        add(&mut corrected, squared_ratios(&j, &r));
-        let c = r.error_correlation.as_ref().expect("corrected");
-        let mag: Vec<f64> = r
-            .noise_layout
-            .parameters
-            .iter()
-            .zip(&c.kappa)
-            .filter(|(p, _)| p.name.starts_with("mag"))
-            .filter_map(|(_, k)| *k)
-            .collect();
-        kappas.extend(mag);
-        let w = jump(seed, 0.0);
-        add(&mut white, squared_ratios(&w, &estimate(&w, true)));
+        if phi != 0.0 && correlated {
+            let c = r.error_correlation.as_ref().expect("corrected");
+            kappas.extend(
+                r.noise_layout
+                    .parameters
+                    .iter()
+                    .zip(&c.kappa)
+                    .filter(|(p, _)| p.name.starts_with("mag"))
+                    .filter_map(|(_, k)| *k),
+            );
+        }
     }
     let rms = |(s, n): (f64, usize)| (s / n as f64).sqrt();
     let exact = (1.0 + PHI) / (1.0 - PHI);

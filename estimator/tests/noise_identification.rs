@@ -8,6 +8,7 @@
 // θ entries, truths and σ are parallel arrays indexed together.
 #![allow(clippy::needless_range_loop)]
 
+use rayon::prelude::*;
 use telemark_estimator::estimate::{
     self, HillGeometry, MlEstimate, NoiseTarget, Phases, Recording, Settings, Setup, prepare,
     simulated_constants,
@@ -141,13 +142,19 @@ fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
     println!(
         "sensor | side | it | σ / true CR σ (min-max) | median attitude σ / true achievable σ (in-run, flight, after landing) | worst |z| sensor params (true σ) | worst |z| noise | worst att err / achievable σ"
     );
-    for (i, sensor) in SENSORS.iter().enumerate() {
-        for side in [Side::Left, Side::Right] {
-            let seed = 300 + i as u64;
-            let case = Case::new(*sensor, side, seed);
+    // The estimates and limits are independent: one per core; checked in order afterwards.
+    let cases: Vec<_> = SENSORS
+        .iter()
+        .enumerate()
+        .flat_map(|(i, sensor)| {
+            [Side::Left, Side::Right].map(|side| (300 + i as u64, *sensor, side))
+        })
+        .collect();
+    let runs: Vec<_> = cases
+        .into_par_iter()
+        .map(|(seed, sensor, side)| {
+            let case = Case::new(sensor, side, seed);
             let r = case.estimate();
-            let label = format!("{} {side:?} seed {seed}", sensor.name);
-            assert!(r.converged, "{label}: {} {:?}", r.status, r.warnings);
             let truth = case.truth();
             let limit = estimate::limit_at(
                 &SkiEuler,
@@ -156,77 +163,83 @@ fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
                 &CramerRaoSettings::default(),
             )
             .expect("limit at the truth");
-            let true_sigma = &limit.cramer_rao.sigma;
-            // Reported σ against the true Cramér-Rao σ.
-            let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-            for j in 0..truth.len() {
-                let (Some(s), Some(t)) = (r.sigma[j], true_sigma[j]) else {
-                    continue;
-                };
-                let q = s / t;
-                (lo, hi) = (lo.min(q), hi.max(q));
-                assert!(
-                    (2.0 / 3.0..=1.5).contains(&q),
-                    "{label} {}: σ {s} vs true Cramér-Rao σ {t}",
-                    r.names[j]
-                );
-            }
-            ratio_range = (ratio_range.0.min(lo), ratio_range.1.max(hi));
-            // Attitude σ against the achievable σ of the true noise, per part of the jump.
-            let mut medians = Vec::new();
-            for (part, samples) in segments(&case.jump) {
-                let q = median(
-                    samples
-                        .iter()
-                        .flat_map(|&k| (0..3).map(move |s| (k, s)))
-                        .map(|(k, s)| r.achievable_std[k * 3 + s] / limit.achievable_std[k * 3 + s])
-                        .collect(),
-                );
-                attitude_range = (attitude_range.0.min(q), attitude_range.1.max(q));
-                assert!(
-                    (2.0 / 3.0..=1.5).contains(&q),
-                    "{label} {part}: median attitude σ / true achievable σ {q}"
-                );
-                medians.push(q);
-            }
-            // Sensor parameters within 3.5 true σ, noise within 3.5 of its own σ.
-            let mut z_sensor: f64 = 0.0;
-            for j in 3..12 {
-                let z = (r.theta[j] - truth[j]) / true_sigma[j].unwrap();
-                z_sensor = z_sensor.max(z.abs());
-                assert!(z.abs() <= 3.5, "{label} {}: z = {z}", r.names[j]);
-            }
-            let mut z_noise: f64 = 0.0;
-            for n in r.noise() {
-                let Some(s) = r.sigma[n.index] else { continue };
-                let z = (r.theta[n.index] - truth[n.index]) / s;
-                z_noise = z_noise.max(z.abs());
-                assert!(
-                    z.abs() <= 3.5,
-                    "{label} {}: σ {} vs true {} (z = {z})",
-                    n.parameter.name,
-                    n.sigma,
-                    truth[n.index].exp()
-                );
-            }
-            // Attitude within 4 achievable σ at every sample.
-            let mut att: f64 = 0.0;
-            for (k, a) in case.jump.attitude.iter().enumerate() {
-                for s in 0..3 {
-                    let err = wrap_angle(r.state(k)[s] - a[s]).abs();
-                    att = att.max(err / r.achievable_std[k * 3 + s]);
-                }
-            }
-            assert!(att <= 4.0, "{label}: attitude error {att} achievable σ");
-            for (w, v) in worst.iter_mut().zip([lo, hi, z_sensor, z_noise, att]) {
-                *w = w.max(v);
-            }
-            println!(
-                "{} | {side:?} | {} | {lo:.2}-{hi:.2} | {:.2}, {:.2}, {:.2} | {z_sensor:.2} | {z_noise:.2} | {att:.2}",
-                sensor.name, r.iterations, medians[0], medians[1], medians[2]
+            (seed, side, case, r, truth, limit)
+        })
+        .collect();
+    for (seed, side, case, r, truth, limit) in runs {
+        let sensor = &case.sensor;
+        let label = format!("{} {side:?} seed {seed}", sensor.name);
+        assert!(r.converged, "{label}: {} {:?}", r.status, r.warnings);
+        let true_sigma = &limit.cramer_rao.sigma;
+        // Reported σ against the true Cramér-Rao σ.
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for j in 0..truth.len() {
+            let (Some(s), Some(t)) = (r.sigma[j], true_sigma[j]) else {
+                continue;
+            };
+            let q = s / t;
+            (lo, hi) = (lo.min(q), hi.max(q));
+            assert!(
+                (2.0 / 3.0..=1.5).contains(&q),
+                "{label} {}: σ {s} vs true Cramér-Rao σ {t}",
+                r.names[j]
             );
-            jumps += 1;
         }
+        ratio_range = (ratio_range.0.min(lo), ratio_range.1.max(hi));
+        // Attitude σ against the achievable σ of the true noise, per part of the jump.
+        let mut medians = Vec::new();
+        for (part, samples) in segments(&case.jump) {
+            let q = median(
+                samples
+                    .iter()
+                    .flat_map(|&k| (0..3).map(move |s| (k, s)))
+                    .map(|(k, s)| r.achievable_std[k * 3 + s] / limit.achievable_std[k * 3 + s])
+                    .collect(),
+            );
+            attitude_range = (attitude_range.0.min(q), attitude_range.1.max(q));
+            assert!(
+                (2.0 / 3.0..=1.5).contains(&q),
+                "{label} {part}: median attitude σ / true achievable σ {q}"
+            );
+            medians.push(q);
+        }
+        // Sensor parameters within 3.5 true σ, noise within 3.5 of its own σ.
+        let mut z_sensor: f64 = 0.0;
+        for j in 3..12 {
+            let z = (r.theta[j] - truth[j]) / true_sigma[j].unwrap();
+            z_sensor = z_sensor.max(z.abs());
+            assert!(z.abs() <= 3.5, "{label} {}: z = {z}", r.names[j]);
+        }
+        let mut z_noise: f64 = 0.0;
+        for n in r.noise() {
+            let Some(s) = r.sigma[n.index] else { continue };
+            let z = (r.theta[n.index] - truth[n.index]) / s;
+            z_noise = z_noise.max(z.abs());
+            assert!(
+                z.abs() <= 3.5,
+                "{label} {}: σ {} vs true {} (z = {z})",
+                n.parameter.name,
+                n.sigma,
+                truth[n.index].exp()
+            );
+        }
+        // Attitude within 4 achievable σ at every sample.
+        let mut att: f64 = 0.0;
+        for (k, a) in case.jump.attitude.iter().enumerate() {
+            for s in 0..3 {
+                let err = wrap_angle(r.state(k)[s] - a[s]).abs();
+                att = att.max(err / r.achievable_std[k * 3 + s]);
+            }
+        }
+        assert!(att <= 4.0, "{label}: attitude error {att} achievable σ");
+        for (w, v) in worst.iter_mut().zip([lo, hi, z_sensor, z_noise, att]) {
+            *w = w.max(v);
+        }
+        println!(
+            "{} | {side:?} | {} | {lo:.2}-{hi:.2} | {:.2}, {:.2}, {:.2} | {z_sensor:.2} | {z_noise:.2} | {att:.2}",
+            sensor.name, r.iterations, medians[0], medians[1], medians[2]
+        );
+        jumps += 1;
     }
     println!(
         "{jumps} jumps: σ / true CR σ in [{:.2}, {:.2}], median attitude σ ratios in [{:.2}, {:.2}], worst |z| sensor {:.2}, noise {:.2}, attitude error {:.2} achievable σ",
@@ -254,16 +267,21 @@ fn monte_carlo_normalised_errors_have_unit_mean_square_at_three_noise_levels() {
         let sensor = constant("mc", gyro, mag);
         let mut z: Vec<Vec<f64>> = Vec::new();
         let mut names = Vec::new();
-        for seed in 0..MONTE_CARLO_SEEDS {
-            let side = if seed % 2 == 0 {
-                Side::Left
-            } else {
-                Side::Right
-            };
-            let case = Case::new(sensor, side, 400 + seed);
-            let r = case.estimate();
+        let runs: Vec<_> = (0..MONTE_CARLO_SEEDS)
+            .into_par_iter()
+            .map(|seed| {
+                let side = if seed % 2 == 0 {
+                    Side::Left
+                } else {
+                    Side::Right
+                };
+                let case = Case::new(sensor, side, 400 + seed);
+                let r = case.estimate();
+                (seed, case.truth(), r)
+            })
+            .collect();
+        for (seed, truth, r) in runs {
             assert!(r.converged, "gyro {gyro} seed {seed}: {}", r.status);
-            let truth = case.truth();
             if z.is_empty() {
                 z = vec![Vec::new(); truth.len()];
                 names = r.names.clone();
