@@ -10,8 +10,8 @@
 
 use rayon::prelude::*;
 use telemark_estimator::estimate::{
-    self, HillGeometry, MlEstimate, NoiseTarget, Phases, Recording, Settings, Setup, prepare,
-    simulated_constants,
+    self, HillGeometry, Limit, MlEstimate, NoiseTarget, Phases, Recording, Settings, Setup,
+    prepare, simulated_constants,
 };
 use telemark_estimator::lm::CramerRaoSettings;
 use telemark_estimator::sim::{Hill, JumpConfig, Side, SimulatedJump, simulate};
@@ -132,48 +132,42 @@ fn segments(jump: &SimulatedJump) -> [(&'static str, Vec<usize>); 3] {
     ]
 }
 
-#[test]
-#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
-fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
-    let mut worst = [0.0f64; 5];
-    let mut ratio_range = (f64::INFINITY, 0.0f64);
-    let mut attitude_range = (f64::INFINITY, 0.0f64);
-    let mut jumps = 0;
-    println!(
-        "sensor | side | it | σ / true CR σ (min-max) | median attitude σ / true achievable σ (in-run, flight, after landing) | worst |z| sensor params (true σ) | worst |z| noise | worst att err / achievable σ"
-    );
-    // The estimates and limits are independent: one per core; checked in order afterwards.
-    let cases: Vec<_> = SENSORS
-        .iter()
-        .enumerate()
-        .flat_map(|(i, sensor)| {
-            [Side::Left, Side::Right].map(|side| (300 + i as u64, *sensor, side))
-        })
-        .collect();
-    let runs: Vec<_> = cases
-        .into_par_iter()
-        .map(|(seed, sensor, side)| {
-            let case = Case::new(sensor, side, seed);
-            let r = case.estimate();
-            let truth = case.truth();
-            let limit = estimate::limit_at(
-                &SkiEuler,
-                &case.setup,
-                &truth,
-                &CramerRaoSettings::default(),
-            )
-            .expect("limit at the truth");
-            (seed, side, case, r, truth, limit)
-        })
-        .collect();
-    for (seed, side, case, r, truth, limit) in runs {
-        let sensor = &case.sensor;
-        let label = format!("{} {side:?} seed {seed}", sensor.name);
-        assert!(r.converged, "{label}: {} {:?}", r.status, r.warnings);
-        let true_sigma = &limit.cramer_rao.sigma;
-        // Reported σ against the true Cramér-Rao σ.
+/// One simulated jump estimated, with the truth it was simulated from and the smoother's
+/// limit at that truth.
+struct Run {
+    label: String,
+    case: Case,
+    r: MlEstimate,
+    truth: Vec<f64>,
+    limit: Limit,
+}
+
+impl Run {
+    fn new(sensor: Sensor, side: Side, seed: u64) -> Self {
+        let case = Case::new(sensor, side, seed);
+        let r = case.estimate();
+        let truth = case.truth();
+        let limit = estimate::limit_at(
+            &SkiEuler,
+            &case.setup,
+            &truth,
+            &CramerRaoSettings::default(),
+        )
+        .expect("limit at the truth");
+        Self {
+            label: format!("{} {side:?} seed {seed}", sensor.name),
+            case,
+            r,
+            truth,
+            limit,
+        }
+    }
+
+    /// Reported σ of θ over the true Cramér-Rao σ, each within [2/3, 1.5]: the (min, max).
+    fn sigma_ratios(&self) -> (f64, f64) {
+        let (r, true_sigma) = (&self.r, &self.limit.cramer_rao.sigma);
         let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for j in 0..truth.len() {
+        for j in 0..self.truth.len() {
             let (Some(s), Some(t)) = (r.sigma[j], true_sigma[j]) else {
                 continue;
             };
@@ -181,34 +175,47 @@ fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
             (lo, hi) = (lo.min(q), hi.max(q));
             assert!(
                 (2.0 / 3.0..=1.5).contains(&q),
-                "{label} {}: σ {s} vs true Cramér-Rao σ {t}",
+                "{} {}: σ {s} vs true Cramér-Rao σ {t}",
+                self.label,
                 r.names[j]
             );
         }
-        ratio_range = (ratio_range.0.min(lo), ratio_range.1.max(hi));
-        // Attitude σ against the achievable σ of the true noise, per part of the jump.
-        let mut medians = Vec::new();
-        for (part, samples) in segments(&case.jump) {
-            let q = median(
-                samples
-                    .iter()
-                    .flat_map(|&k| (0..3).map(move |s| (k, s)))
-                    .map(|(k, s)| r.achievable_std[k * 3 + s] / limit.achievable_std[k * 3 + s])
-                    .collect(),
-            );
-            attitude_range = (attitude_range.0.min(q), attitude_range.1.max(q));
-            assert!(
-                (2.0 / 3.0..=1.5).contains(&q),
-                "{label} {part}: median attitude σ / true achievable σ {q}"
-            );
-            medians.push(q);
-        }
-        // Sensor parameters within 3.5 true σ, noise within 3.5 of its own σ.
+        (lo, hi)
+    }
+
+    /// Median attitude σ over the achievable σ of the true noise in each part of the jump,
+    /// each within [2/3, 1.5].
+    fn attitude_sigma_ratios(&self) -> Vec<f64> {
+        let (r, limit) = (&self.r, &self.limit);
+        segments(&self.case.jump)
+            .into_iter()
+            .map(|(part, samples)| {
+                let q = median(
+                    samples
+                        .iter()
+                        .flat_map(|&k| (0..3).map(move |s| k * 3 + s))
+                        .map(|i| r.achievable_std[i] / limit.achievable_std[i])
+                        .collect(),
+                );
+                assert!(
+                    (2.0 / 3.0..=1.5).contains(&q),
+                    "{} {part}: median attitude σ / true achievable σ {q}",
+                    self.label
+                );
+                q
+            })
+            .collect()
+    }
+
+    /// The largest |z| of the sensor parameters (in true σ) and of the noise (in its own σ),
+    /// each within 3.5.
+    fn worst_z(&self) -> (f64, f64) {
+        let (r, truth) = (&self.r, &self.truth);
         let mut z_sensor: f64 = 0.0;
         for j in 3..12 {
-            let z = (r.theta[j] - truth[j]) / true_sigma[j].unwrap();
+            let z = (r.theta[j] - truth[j]) / self.limit.cramer_rao.sigma[j].unwrap();
             z_sensor = z_sensor.max(z.abs());
-            assert!(z.abs() <= 3.5, "{label} {}: z = {z}", r.names[j]);
+            assert!(z.abs() <= 3.5, "{} {}: z = {z}", self.label, r.names[j]);
         }
         let mut z_noise: f64 = 0.0;
         for n in r.noise() {
@@ -217,32 +224,81 @@ fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
             z_noise = z_noise.max(z.abs());
             assert!(
                 z.abs() <= 3.5,
-                "{label} {}: σ {} vs true {} (z = {z})",
+                "{} {}: σ {} vs true {} (z = {z})",
+                self.label,
                 n.parameter.name,
                 n.sigma,
                 truth[n.index].exp()
             );
         }
-        // Attitude within 4 achievable σ at every sample.
+        (z_sensor, z_noise)
+    }
+
+    /// The largest attitude error over its achievable σ, within 4 at every sample.
+    fn worst_attitude_error(&self) -> f64 {
+        let r = &self.r;
         let mut att: f64 = 0.0;
-        for (k, a) in case.jump.attitude.iter().enumerate() {
+        for (k, a) in self.case.jump.attitude.iter().enumerate() {
             for s in 0..3 {
                 let err = wrap_angle(r.state(k)[s] - a[s]).abs();
                 att = att.max(err / r.achievable_std[k * 3 + s]);
             }
         }
-        assert!(att <= 4.0, "{label}: attitude error {att} achievable σ");
+        assert!(
+            att <= 4.0,
+            "{}: attitude error {att} achievable σ",
+            self.label
+        );
+        att
+    }
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
+    // The estimates and limits are independent: one per core; checked in order afterwards.
+    let cases: Vec<_> = SENSORS
+        .iter()
+        .enumerate()
+        .flat_map(|(i, sensor)| {
+            [Side::Left, Side::Right].map(|side| (*sensor, side, 300 + i as u64))
+        })
+        .collect();
+    let runs: Vec<Run> = cases
+        .into_par_iter()
+        .map(|(sensor, side, seed)| Run::new(sensor, side, seed))
+        .collect();
+    println!(
+        "sensor, side, seed | it | σ / true CR σ (min-max) | median attitude σ / true achievable σ (in-run, flight, after landing) | worst |z| sensor params (true σ) | worst |z| noise | worst att err / achievable σ"
+    );
+    let mut worst = [0.0f64; 5];
+    let mut ratio_range = (f64::INFINITY, 0.0f64);
+    let mut attitude_range = (f64::INFINITY, 0.0f64);
+    for run in &runs {
+        assert!(
+            run.r.converged,
+            "{}: {} {:?}",
+            run.label, run.r.status, run.r.warnings
+        );
+        let (lo, hi) = run.sigma_ratios();
+        ratio_range = (ratio_range.0.min(lo), ratio_range.1.max(hi));
+        let medians = run.attitude_sigma_ratios();
+        for &q in &medians {
+            attitude_range = (attitude_range.0.min(q), attitude_range.1.max(q));
+        }
+        let (z_sensor, z_noise) = run.worst_z();
+        let att = run.worst_attitude_error();
         for (w, v) in worst.iter_mut().zip([lo, hi, z_sensor, z_noise, att]) {
             *w = w.max(v);
         }
         println!(
-            "{} | {side:?} | {} | {lo:.2}-{hi:.2} | {:.2}, {:.2}, {:.2} | {z_sensor:.2} | {z_noise:.2} | {att:.2}",
-            sensor.name, r.iterations, medians[0], medians[1], medians[2]
+            "{} | {} | {lo:.2}-{hi:.2} | {:.2}, {:.2}, {:.2} | {z_sensor:.2} | {z_noise:.2} | {att:.2}",
+            run.label, run.r.iterations, medians[0], medians[1], medians[2]
         );
-        jumps += 1;
     }
     println!(
-        "{jumps} jumps: σ / true CR σ in [{:.2}, {:.2}], median attitude σ ratios in [{:.2}, {:.2}], worst |z| sensor {:.2}, noise {:.2}, attitude error {:.2} achievable σ",
+        "{} jumps: σ / true CR σ in [{:.2}, {:.2}], median attitude σ ratios in [{:.2}, {:.2}], worst |z| sensor {:.2}, noise {:.2}, attitude error {:.2} achievable σ",
+        runs.len(),
         ratio_range.0,
         ratio_range.1,
         attitude_range.0,
@@ -251,7 +307,7 @@ fn noise_is_estimated_to_the_achievable_limit_on_any_sensor() {
         worst[3],
         worst[4]
     );
-    assert!(jumps >= 12);
+    assert!(runs.len() >= 12);
 }
 
 /// Seeds per noise level. The mean square of 20 unit normal deviates falls outside [0.5, 2]
