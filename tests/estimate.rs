@@ -729,8 +729,11 @@ fn demo_prints_its_table() {
 #[test]
 fn a_pitch_near_90_degrees_is_refused_as_the_euler_singularity() {
     // Fixing the initial pitch at −88° (LO = HI) puts the smoothed attitude at the start
-    // within 5° of −90°.
-    let err = fails(|a| a.extend(["--bounds".into(), "pitch0=-88:-88".into()]));
+    // within 5° of −90°. The check is on the result, converged or not: two iterations
+    // (instead of the 30-odd the estimate spends near the singularity) suffice.
+    let err = fails(|a| {
+        a.extend(["--bounds", "pitch0=-88:-88", "--max-iterations", "2"].map(String::from))
+    });
     assert!(err.contains("at t = 0.000 s"), "{err}");
     assert!(
         err.contains("within 5° of ±90°") && err.contains("singular"),
