@@ -81,31 +81,28 @@ fn squared_ratios(jump: &SimulatedJump, r: &MlEstimate) -> (f64, usize) {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn correlated_magnetometer_errors_are_admitted_by_the_corrected_sigma() {
+    // Per seed: the AR(1) errors without and with the correction, then white noise with it.
     // The twelve estimates are independent: one per core (each then runs on one thread).
+    const PLAIN: usize = 0;
+    const CORRECTED: usize = 1;
+    const WHITE: usize = 2;
     let cases: Vec<_> = (0..4u64)
-        .flat_map(|seed| [(seed, PHI, false), (seed, PHI, true), (seed, 0.0, true)])
+        .flat_map(|seed| [PLAIN, CORRECTED, WHITE].map(|kind| (seed, kind)))
         .collect();
     let runs: Vec<_> = cases
         .into_par_iter()
-        .map(|(seed, phi, correlated)| {
-            let j = jump(seed, phi);
-            let r = estimate(&j, correlated);
-            (phi, correlated, squared_ratios(&j, &r), r)
+        .map(|(seed, kind)| {
+            let j = jump(seed, if kind == WHITE { 0.0 } else { PHI });
+            let r = estimate(&j, kind != PLAIN);
+            (kind, squared_ratios(&j, &r), r)
         })
         .collect();
-    let mut white = (0.0, 0);
-    let mut plain = (0.0, 0);
-    let mut corrected = (0.0, 0);
+    let mut sums = [(0.0, 0); 3];
     let mut kappas = Vec::new();
-    for (phi, correlated, (s, n), r) in runs {
-        let acc = match (phi == 0.0, correlated) {
-            (true, _) => &mut white,
-            (false, false) => &mut plain,
-            (false, true) => &mut corrected,
-        };
-        acc.0 += s;
-        acc.1 += n;
-        if phi != 0.0 && correlated {
+    for (kind, (s, n), r) in runs {
+        sums[kind].0 += s;
+        sums[kind].1 += n;
+        if kind == CORRECTED {
             let c = r.error_correlation.as_ref().expect("corrected");
             kappas.extend(
                 r.noise_layout
@@ -117,6 +114,7 @@ fn correlated_magnetometer_errors_are_admitted_by_the_corrected_sigma() {
             );
         }
     }
+    let [plain, corrected, white] = sums;
     let rms = |(s, n): (f64, usize)| (s / n as f64).sqrt();
     let exact = (1.0 + PHI) / (1.0 - PHI);
     println!(
