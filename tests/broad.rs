@@ -54,18 +54,19 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
             .expect("json");
     let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
     assert_eq!(score["samples"], 32_280);
-    // Measured 0.87° / 0.65° / 0.58° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
-    // A regression bar: an attitude that lost the magnetometer's heading or the gyro scale
-    // factors is several degrees off.
-    assert!(rmse("total") < 1.0, "total {}", rmse("total"));
-    assert!(rmse("heading") < 0.8, "heading {}", rmse("heading"));
+    // Measured 0.74° / 0.54° / 0.50° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
+    // The total against the bar, 0.8× VQF's (0.87° before the soft-iron couplings); the
+    // heading and the inclination against regression bars: an attitude that lost the
+    // magnetometer's heading or the gyro scale factors is several degrees off.
+    assert!(rmse("total") <= 0.8 * 1.01, "total {}", rmse("total"));
+    assert!(rmse("heading") < 0.7, "heading {}", rmse("heading"));
     assert!(
-        rmse("inclination") < 0.7,
+        rmse("inclination") < 0.6,
         "inclination {}",
         rmse("inclination")
     );
-    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.76 on the
-    // total (12.9 with the σ of white noise), the bar [0.5, 2].
+    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.63 on the
+    // total (12.9 with the σ of white noise before the couplings), the bar [0.5, 2].
     let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
     assert!(
         (0.5..=2.0).contains(&normalised),
