@@ -1,0 +1,255 @@
+//! A synthetic 9-axis recording with known truth, written in BROAD's format (`data/broad/`), so
+//! that `telemark estimate` without a hill and `telemark score` run on it as on the real trials:
+//! the sensor rests, turns about all its axes for 40 s and rests again, with gyro biases and
+//! scale factors, and a magnetometer with biases, a soft-iron matrix and a delay behind the gyro.
+//! `imu_9d` describes such a sensor exactly, so its estimates must find the errors within their
+//! Cramér-Rao σ and the attitude within its reported σ.
+
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::Path;
+use std::process::Command;
+
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
+
+const RATE_HZ: f64 = 100.0;
+const REST_S: f64 = 8.0;
+const MOTION_S: f64 = 40.0;
+/// Sub-steps of the truth's integration per sample.
+const SUBSTEPS: usize = 20;
+const GRAVITY: f64 = 9.81;
+
+type Quat = [f64; 4];
+
+fn quat_mul(a: Quat, b: Quat) -> Quat {
+    [
+        a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
+        a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2],
+        a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1],
+        a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0],
+    ]
+}
+
+/// `q* v q`: a reference-frame vector in the sensor frame, for `v_ref = q v_sensor q*`.
+fn to_sensor(q: Quat, v: [f64; 3]) -> [f64; 3] {
+    let conj = [q[0], -q[1], -q[2], -q[3]];
+    let r = quat_mul(quat_mul(conj, [0.0, v[0], v[1], v[2]]), q);
+    [r[1], r[2], r[3]]
+}
+
+/// The body rate, rad/s: zero at rest, and in motion three incommensurate sines under a
+/// half-second raised-cosine ramp, so that the sensor passes through many orientations.
+fn body_rate(t: f64) -> [f64; 3] {
+    let s = t - REST_S;
+    if !(0.0..=MOTION_S).contains(&s) {
+        return [0.0; 3];
+    }
+    let ramp = |x: f64| {
+        if x >= 0.5 {
+            1.0
+        } else {
+            0.5 - 0.5 * (PI * x / 0.5).cos()
+        }
+    };
+    let envelope = ramp(s) * ramp(MOTION_S - s);
+    let wave = |amp: f64, hz: f64, phase: f64| amp * (2.0 * PI * hz * s + phase).sin();
+    [
+        envelope * wave(1.6, 0.13, 0.3),
+        envelope * wave(1.3, 0.21, 1.1),
+        envelope * wave(1.9, 0.17, 2.0),
+    ]
+}
+
+/// Advances `q` over `h` at the constant body rate `w` (the exact rotation).
+fn advance(q: Quat, w: [f64; 3], h: f64) -> Quat {
+    let norm = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    let half = 0.5 * norm * h;
+    let (s, c) = if norm > 0.0 {
+        (half.sin() / norm, half.cos())
+    } else {
+        (0.0, 1.0)
+    };
+    let next = quat_mul(q, [c, s * w[0], s * w[1], s * w[2]]);
+    let n = next.iter().map(|v| v * v).sum::<f64>().sqrt();
+    next.map(|v| v / n)
+}
+
+/// The sensor's true errors, named as `imu_9d` names them.
+const TRUE_ERRORS: [(&str, f64); 16] = [
+    ("gyro_bias_x", 0.012),
+    ("gyro_bias_y", -0.018),
+    ("gyro_bias_z", 0.009),
+    ("gyro_scale_x", 0.006),
+    ("gyro_scale_y", -0.004),
+    ("gyro_scale_z", 0.008),
+    ("mag_bias_x", 1.5),
+    ("mag_bias_y", -2.0),
+    ("mag_bias_z", 0.8),
+    ("mag_scale_y", 0.02),
+    ("mag_scale_z", -0.015),
+    ("mag_xy", 0.01),
+    ("mag_xz", -0.008),
+    ("mag_yz", 0.006),
+    ("field_magnitude", 48.0),
+    ("mag_delay", 0.005),
+];
+const DIP_DEG: f64 = 65.0;
+
+fn error(name: &str) -> f64 {
+    TRUE_ERRORS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, v)| *v)
+        .expect("a true error")
+}
+
+/// Writes the recording in BROAD's columns, the truth in its ENU convention.
+fn write_recording(path: &Path) {
+    let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
+    let h = 1.0 / RATE_HZ;
+    let mut rng = StdRng::seed_from_u64(24);
+    let gyro_noise = Normal::new(0.0, 0.004).expect("σ");
+    let acc_noise = Normal::new(0.0, 0.03).expect("σ");
+    let mag_noise = Normal::new(0.0, 0.3).expect("σ");
+    let dip = DIP_DEG.to_radians();
+    let field_ned = [
+        error("field_magnitude") * dip.cos(),
+        0.0,
+        error("field_magnitude") * dip.sin(),
+    ];
+    // Sensor to NED: lying tilted and turned away from north at the start.
+    let start = quat_mul(
+        quat_mul(
+            [0.8f64.cos(), 0.0, 0.0, 0.8f64.sin()],
+            [0.1f64.cos(), 0.1f64.sin(), 0.0, 0.0],
+        ),
+        [0.05f64.cos(), 0.0, 0.05f64.sin(), 0.0],
+    );
+    // The truth at every sub-step, for the magnetometer's delayed attitude.
+    let mut fine = vec![start];
+    for j in 0..(n - 1) * SUBSTEPS {
+        let t = (j as f64 + 0.5) * h / SUBSTEPS as f64;
+        let q = advance(
+            *fine.last().expect("one"),
+            body_rate(t),
+            h / SUBSTEPS as f64,
+        );
+        fine.push(q);
+    }
+    let delay_steps = (error("mag_delay") * RATE_HZ * SUBSTEPS as f64).round() as usize;
+    // NED to BROAD's ENU, v_ENU = q_c v_NED q_c*.
+    let to_enu = [0.0, 0.5f64.sqrt(), 0.5f64.sqrt(), 0.0];
+    let mut csv = String::from(
+        "time_s,gyro_x,gyro_y,gyro_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,truth_qw,truth_qx,truth_qy,truth_qz,movement\n",
+    );
+    for k in 0..n {
+        let t = k as f64 * h;
+        let q = fine[k * SUBSTEPS];
+        let w = body_rate(t);
+        let axes = ["x", "y", "z"];
+        let gyro: Vec<f64> = (0..3)
+            .map(|i| {
+                (1.0 + error(&format!("gyro_scale_{}", axes[i]))) * w[i]
+                    + error(&format!("gyro_bias_{}", axes[i]))
+                    + gyro_noise.sample(&mut rng)
+            })
+            .collect();
+        let up = to_sensor(q, [0.0, 0.0, -GRAVITY]);
+        let acc: Vec<f64> = up.iter().map(|a| a + acc_noise.sample(&mut rng)).collect();
+        let b = to_sensor(fine[(k * SUBSTEPS).saturating_sub(delay_steps)], field_ned);
+        let (sy, sz) = (error("mag_scale_y"), error("mag_scale_z"));
+        let (cxy, cxz, cyz) = (error("mag_xy"), error("mag_xz"), error("mag_yz"));
+        let soft = [
+            b[0] + cxy * b[1] + cxz * b[2],
+            cxy * b[0] + (1.0 + sy) * b[1] + cyz * b[2],
+            cxz * b[0] + cyz * b[1] + (1.0 + sz) * b[2],
+        ];
+        let mag: Vec<f64> = (0..3)
+            .map(|i| soft[i] + error(&format!("mag_bias_{}", axes[i])) + mag_noise.sample(&mut rng))
+            .collect();
+        let truth = quat_mul(to_enu, q);
+        let moving = (REST_S..=REST_S + MOTION_S).contains(&t);
+        write!(csv, "{t}").expect("write");
+        for v in gyro.iter().chain(&acc).chain(&mag).chain(&truth) {
+            write!(csv, ",{v}").expect("write");
+        }
+        writeln!(csv, ",{}", u8::from(moving)).expect("write");
+    }
+    std::fs::write(path, csv).expect("recording written");
+}
+
+fn telemark(args: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_telemark"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    assert!(
+        out.status.success(),
+        "telemark {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigma() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let recording = dir.path().join("synthetic.csv");
+    write_recording(&recording);
+    let out = dir.path().join("est");
+    let (rec, est) = (
+        recording.to_str().expect("utf-8"),
+        out.to_str().expect("utf-8"),
+    );
+    telemark(&["estimate", rec, "--out", est]);
+    telemark(&["score", rec, est]);
+
+    let read = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(out.join(name)).expect(name)).expect(name)
+    };
+    let params = read("params.json");
+    let entry = |name: &str| {
+        params["parameters"]
+            .as_array()
+            .expect("a list")
+            .iter()
+            .find(|e| e["name"] == name)
+            .unwrap_or_else(|| panic!("{name} estimated"))
+            .clone()
+    };
+    let mut worst: f64 = 0.0;
+    for (name, truth) in TRUE_ERRORS {
+        let e = entry(name);
+        let (value, std) = (
+            e["value"].as_f64().expect("value"),
+            e["std"].as_f64().expect("σ"),
+        );
+        let z = (value - truth) / std;
+        println!("{name}: {value:.6} ± {std:.6} (truth {truth}, {z:+.2} σ)");
+        worst = worst.max(z.abs());
+    }
+    let dip = entry("field_dip");
+    let (dip, dip_std) = (
+        dip["value"].as_f64().expect("value"),
+        dip["std"].as_f64().expect("σ"),
+    );
+    let dip_z = (dip - DIP_DEG) / dip_std;
+    println!("field_dip: {dip:.4}° ± {dip_std:.4}° (truth {DIP_DEG}°, {dip_z:+.2} σ)");
+    worst = worst.max(dip_z.abs());
+    // 17 estimates: beyond 4 σ in any of them is a 1 in 1 000 event for honest σ.
+    assert!(worst < 4.0, "an error estimate {worst:.1} σ from the truth");
+
+    let score = read("score.json");
+    let total = &score["total"];
+    let (rmse, normalised) = (
+        total["rmse_deg"].as_f64().expect("rmse"),
+        total["rms_normalised"].as_f64().expect("normalised"),
+    );
+    println!("attitude: RMS error {rmse:.3}°, RMS(error/σ) {normalised:.2}");
+    assert!(rmse < 0.5, "RMS attitude error {rmse}°");
+    assert!(
+        (0.5..=2.0).contains(&normalised),
+        "RMS(error/σ) {normalised}"
+    );
+}
