@@ -3,7 +3,8 @@
 //! the sensor rests, turns about all its axes for 40 s and rests again, with gyro biases and
 //! scale factors, and a magnetometer with biases, a soft-iron matrix and a delay behind the gyro.
 //! `imu_9d` describes such a sensor exactly, so its estimates must find the errors within their
-//! Cramér-Rao σ and the attitude within its reported σ.
+//! Cramér-Rao σ and the attitude within its reported σ; the report gives the initial attitude's
+//! σ as heading, inclination and total, and its captions name only what it shows.
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -252,4 +253,18 @@ fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigm
         (0.5..=2.0).contains(&normalised),
         "RMS(error/σ) {normalised}"
     );
+
+    // The report's σ of the initial attitude: the heading, inclination and total of the first
+    // sample, since the quaternion's own σ say little.
+    let svg = std::fs::read_to_string(out.join("report.svg")).expect("report.svg");
+    for label in ["heading", "inclination", "total"] {
+        assert!(
+            svg.contains(&format!(">\n{label}\n</text>")),
+            "no {label} bar"
+        );
+    }
+    assert!(!svg.contains(">\nno parameters\n</text>"));
+    // A recording without a hill has neither pseudo attitude measurements nor phases.
+    assert!(svg.contains("(a) Euler angles: estimate ± 1σ, static windows"));
+    assert!(!svg.contains("pseudo measurement"), "a legend for nothing");
 }

@@ -329,8 +329,8 @@ fn write_outputs(
         r,
         params,
         (rest, &recorded),
-        &attitude_deg,
-        &attitude_std_deg,
+        (&attitude_deg, &attitude_std_deg),
+        rotation.first(),
     );
     if let Err(e) = write_report_owned(&report_tmp, &report) {
         let _ = std::fs::remove_file(&report_tmp);
@@ -356,15 +356,17 @@ fn write_outputs(
 
 /// What `report.svg` shows of an orientation estimate: no phases and no pseudo attitude; the
 /// magnetometer as measured and as the model predicts it (outputs `mag_x`, `mag_y`, `mag_z`),
-/// the gyro less the parameters named `gyro_bias_x`, … where the model has them.
+/// the gyro less the parameters named `gyro_bias_x`, … where the model has them; as the initial
+/// attitude's σ, the heading, inclination and total σ of the first sample (`initial_rotation`,
+/// rad), since the model's initial states need not be angles (a quaternion's are not).
 fn report_data<'a>(
     model: &dyn Model,
     rec: &'a Recording,
     r: &'a MlEstimate,
     params: &Params,
     (rest, recorded): (&[(f64, f64)], &[usize]),
-    attitude_deg: &'a [[f64; 3]],
-    std_deg: &'a [[f64; 3]],
+    (attitude_deg, std_deg): (&'a [[f64; 3]], &'a [[f64; 3]]),
+    initial_rotation: Option<&[f64; 3]>,
 ) -> OwnedReport<'a> {
     let n = recorded.len();
     let time: Vec<f64> = recorded.iter().map(|&k| r.time[k]).collect();
@@ -403,6 +405,15 @@ fn report_data<'a>(
     let relative = (r.nx..r.noise_layout.first)
         .map(|i| (r.names[i].clone(), r.relative_sigma[i]))
         .collect();
+    let initial_attitude_std_deg = initial_rotation
+        .map(|sigma| {
+            ["heading", "inclination", "total"]
+                .into_iter()
+                .zip(sigma)
+                .map(|(name, s)| (name.to_owned(), Some(s.to_degrees())))
+                .collect()
+        })
+        .unwrap_or_default();
     OwnedReport {
         title: format!("{} ({})", rec.path.display(), model.name()),
         strips: vec![Strip::from_samples(
@@ -420,6 +431,7 @@ fn report_data<'a>(
         mag_estimated,
         gyro_corrected,
         parameters: relative,
+        initial_attitude_std_deg,
         magnetic_disturbances: disturbance_spans(r),
         noise: noise_report(None, sigmas, &params.consistency),
     }
@@ -438,6 +450,7 @@ struct OwnedReport<'a> {
     mag_estimated: Vec<[f64; 3]>,
     gyro_corrected: Vec<[f64; 3]>,
     parameters: Vec<(String, Option<f64>)>,
+    initial_attitude_std_deg: Vec<(String, Option<f64>)>,
     strips: Vec<Strip>,
     noise: crate::report::NoiseReport,
 }
@@ -457,7 +470,7 @@ fn write_report_owned(path: &Path, o: &OwnedReport) -> Result<()> {
             mag_measured: o.mag_measured,
             mag_estimated: &o.mag_estimated,
             gyro_corrected: &o.gyro_corrected,
-            initial_attitude_std_deg: &[],
+            initial_attitude_std_deg: &o.initial_attitude_std_deg,
             parameters: &o.parameters,
             truth_deg: None,
             strips: &o.strips,

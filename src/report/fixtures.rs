@@ -7,8 +7,8 @@ use plotters::prelude::*;
 use super::layout::{Area, DrawResult};
 use super::style::{
     ANGLES, AXES, LEGEND_BAND, LEGEND_NO_BOUND, LEGEND_PHASE, LEGEND_PSEUDO, LEGEND_REL_STD,
-    LEGEND_STATIC, LEGEND_STD_DEG, TITLE_ANGLES, TITLE_CONSISTENCY, TITLE_ERROR, TITLE_GYRO,
-    TITLE_MAG, TITLE_NOISE_ESTIMATED, TITLE_SIGMA, TITLE_SIGMA_SENSOR, TITLE_TRUTH, lettered,
+    LEGEND_STATIC, LEGEND_STD_DEG, TITLE_CONSISTENCY, TITLE_ERROR, TITLE_GYRO, TITLE_MAG,
+    TITLE_NOISE_ESTIMATED, TITLE_SIGMA, TITLE_SIGMA_SENSOR, TITLE_TRUTH, angles_caption, lettered,
 };
 use super::{Consistency, ConsistencyEntry, NoiseReport, NoiseSigma, ReportData, Strip};
 
@@ -246,7 +246,9 @@ fn noise_report() -> NoiseReport {
 
 /// The panel captions in order, lettered.
 pub(super) fn captions(noise: bool, truth: bool) -> Vec<String> {
-    let mut titles = vec![TITLE_ANGLES, TITLE_MAG, TITLE_GYRO, TITLE_SIGMA];
+    // The fixtures have pseudo measurements, phases and static windows.
+    let angles = angles_caption(true, true, true);
+    let mut titles = vec![angles.as_str(), TITLE_MAG, TITLE_GYRO, TITLE_SIGMA];
     if noise {
         titles.extend([TITLE_NOISE_ESTIMATED, TITLE_CONSISTENCY]);
     }

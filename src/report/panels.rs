@@ -14,9 +14,9 @@ use super::noise::draw_noise_table;
 use super::reduce::{wrap180, y_range};
 use super::sigma::{Sigmas, draw_sigmas};
 use super::style::{
-    ANGLES, ATTITUDE_SIGMA_SHARE, AXES, FONT, LABEL_PT, NOISE_TABLE_SHARE, TITLE_ANGLES,
-    TITLE_ERROR, TITLE_GYRO, TITLE_MAG, TITLE_SIGMA, TITLE_SIGMA_SENSOR, TITLE_TRUTH, WIDTH, dark,
-    darker, lettered, light,
+    ANGLES, ATTITUDE_SIGMA_SHARE, AXES, FONT, LABEL_PT, NOISE_TABLE_SHARE, TITLE_ERROR, TITLE_GYRO,
+    TITLE_MAG, TITLE_SIGMA, TITLE_SIGMA_SENSOR, TITLE_TRUTH, WIDTH, angles_caption, dark, darker,
+    lettered, light,
 };
 use super::time_chart::{
     Series, TimeContext, draw_band, draw_context, draw_line, draw_markers, series_panel, time_chart,
@@ -101,7 +101,15 @@ fn draw_band_row(
 
 /// (a) one row per angle: the estimate with its ±1σ band and the pseudo measurements.
 fn draw_angles(rows: &[Area], letter: char, data: &ReportData, ctx: &TimeContext) -> DrawResult {
-    let caption = lettered(letter, TITLE_ANGLES);
+    let has_pseudo = data.pseudo_deg.iter().flatten().any(|v| v.is_finite());
+    let caption = lettered(
+        letter,
+        &angles_caption(
+            has_pseudo,
+            !data.phase_marks.is_empty(),
+            !data.static_windows.is_empty(),
+        ),
+    );
     let n = data.time.len();
     for k in 0..3 {
         let est = |i: usize| data.attitude_deg[i][k];
@@ -120,7 +128,7 @@ fn draw_angles(rows: &[Area], letter: char, data: &ReportData, ctx: &TimeContext
             std: &std,
             band_colour: BLUE_800,
             band_breaks: Some(180.0),
-            markers: Some(&pseudo),
+            markers: has_pseudo.then_some(&pseudo),
         };
         let caption = (k == 0).then_some(caption.as_str());
         draw_band_row(&rows[k], caption, k == 2, data, ctx, row)?;

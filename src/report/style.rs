@@ -31,8 +31,20 @@ pub(super) const ANGLES: [&str; 3] = ["roll", "pitch", "yaw"];
 pub(super) const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// Panel captions; [`lettered`] puts the panel's letter in front.
-pub(super) const TITLE_ANGLES: &str =
-    "Euler angles: estimate ± 1σ, pseudo attitude measurements, phases, static windows";
+/// Panel (a)'s caption: the estimate, then what else the panel shows of this recording (one
+/// without a hill has neither pseudo attitude measurements nor phases).
+pub(super) fn angles_caption(pseudo: bool, phases: bool, static_windows: bool) -> String {
+    let shown: Vec<&str> = [
+        (true, "estimate ± 1σ"),
+        (pseudo, "pseudo attitude measurements"),
+        (phases, "phases"),
+        (static_windows, "static windows"),
+    ]
+    .into_iter()
+    .filter_map(|(on, part)| on.then_some(part))
+    .collect();
+    format!("Euler angles: {}", shown.join(", "))
+}
 pub(super) const TITLE_MAG: &str = "Magnetometer: estimated vs measured";
 pub(super) const TITLE_GYRO: &str = "Gyroscope corrected by the estimated bias";
 pub(super) const TITLE_SIGMA: &str = "σ of the initial attitude";
