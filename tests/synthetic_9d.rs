@@ -220,7 +220,8 @@ fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigm
             .clone()
     };
     let mut worst: f64 = 0.0;
-    for (name, truth) in TRUE_ERRORS {
+    // The dip as params.json gives it, in degrees.
+    for &(name, truth) in TRUE_ERRORS.iter().chain(&[("field_dip", DIP_DEG)]) {
         let e = entry(name);
         let (value, std) = (
             e["value"].as_f64().expect("value"),
@@ -230,14 +231,6 @@ fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigm
         println!("{name}: {value:.6} ± {std:.6} (truth {truth}, {z:+.2} σ)");
         worst = worst.max(z.abs());
     }
-    let dip = entry("field_dip");
-    let (dip, dip_std) = (
-        dip["value"].as_f64().expect("value"),
-        dip["std"].as_f64().expect("σ"),
-    );
-    let dip_z = (dip - DIP_DEG) / dip_std;
-    println!("field_dip: {dip:.4}° ± {dip_std:.4}° (truth {DIP_DEG}°, {dip_z:+.2} σ)");
-    worst = worst.max(dip_z.abs());
     // 17 estimates: beyond 4 σ in any of them is a 1 in 1 000 event for honest σ.
     assert!(worst < 4.0, "an error estimate {worst:.1} σ from the truth");
 
