@@ -1,8 +1,8 @@
-//! A synthetic 9-axis recording with known truth, written in BROAD's format (`data/broad/`), so
-//! that `telemark estimate` without a hill and `telemark score` run on it as on the real trials:
-//! the sensor rests, turns about all its axes for 40 s and rests again, with gyro biases and
-//! scale factors, and a magnetometer with biases, a soft-iron matrix and a delay behind the gyro.
-//! `imu_9d` describes such a sensor exactly, so its estimates must find the errors within their
+//! Synthetic 9-axis recordings with known truth, written in BROAD's format (`data/broad/`), so
+//! that `telemark estimate` without a hill and `telemark score` run on them as on the real
+//! trials: the sensor rests, turns for 40 s (about all its axes, or about one with a wobble) and
+//! rests again, with gyro biases and scale factors, and a magnetometer with biases, a soft-iron
+//! matrix and a delay behind the gyro. `imu_9d` describes such a sensor exactly, so its estimates must find the errors within their
 //! Cramér-Rao σ and the attitude within its reported σ; the report gives the initial attitude's
 //! σ as heading, inclination and total, and its captions name only what it shows.
 
@@ -40,9 +40,9 @@ fn to_sensor(q: Quat, v: [f64; 3]) -> [f64; 3] {
     [r[1], r[2], r[3]]
 }
 
-/// The body rate, rad/s: zero at rest, and in motion three incommensurate sines under a
-/// half-second raised-cosine ramp, so that the sensor passes through many orientations.
-fn body_rate(t: f64) -> [f64; 3] {
+/// The body rate, rad/s: zero at rest, and in motion three incommensurate sines of these
+/// amplitudes under a half-second raised-cosine ramp.
+fn body_rate(t: f64, amplitude: [f64; 3]) -> [f64; 3] {
     let s = t - REST_S;
     if !(0.0..=MOTION_S).contains(&s) {
         return [0.0; 3];
@@ -57,9 +57,9 @@ fn body_rate(t: f64) -> [f64; 3] {
     let envelope = ramp(s) * ramp(MOTION_S - s);
     let wave = |amp: f64, hz: f64, phase: f64| amp * (2.0 * PI * hz * s + phase).sin();
     [
-        envelope * wave(1.6, 0.13, 0.3),
-        envelope * wave(1.3, 0.21, 1.1),
-        envelope * wave(1.9, 0.17, 2.0),
+        envelope * wave(amplitude[0], 0.13, 0.3),
+        envelope * wave(amplitude[1], 0.21, 1.1),
+        envelope * wave(amplitude[2], 0.17, 2.0),
     ]
 }
 
@@ -107,7 +107,7 @@ fn error(name: &str) -> f64 {
 }
 
 /// Writes the recording in BROAD's columns, the truth in its ENU convention.
-fn write_recording(path: &Path) {
+fn write_recording(path: &Path, amplitude: [f64; 3]) {
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
     let mut rng = StdRng::seed_from_u64(24);
@@ -134,7 +134,7 @@ fn write_recording(path: &Path) {
         let t = (j as f64 + 0.5) * h / SUBSTEPS as f64;
         let q = advance(
             *fine.last().expect("one"),
-            body_rate(t),
+            body_rate(t, amplitude),
             h / SUBSTEPS as f64,
         );
         fine.push(q);
@@ -148,7 +148,7 @@ fn write_recording(path: &Path) {
     for k in 0..n {
         let t = k as f64 * h;
         let q = fine[k * SUBSTEPS];
-        let w = body_rate(t);
+        let w = body_rate(t, amplitude);
         let axes = ["x", "y", "z"];
         let gyro: Vec<f64> = (0..3)
             .map(|i| {
@@ -193,11 +193,12 @@ fn telemark(args: &[&str]) {
     );
 }
 
-#[test]
-fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigma() {
+/// Simulates a recording whose motion turns at these amplitudes, estimates and scores it, and
+/// checks the errors, the attitude and the report.
+fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3]) {
     let dir = tempfile::tempdir().expect("temp dir");
     let recording = dir.path().join("synthetic.csv");
-    write_recording(&recording);
+    write_recording(&recording, amplitude);
     let out = dir.path().join("est");
     let (rec, est) = (
         recording.to_str().expect("utf-8"),
@@ -260,4 +261,19 @@ fn a_synthetic_9d_recording_gives_its_true_errors_and_attitude_within_their_sigm
     // A recording without a hill has neither pseudo attitude measurements nor phases.
     assert!(svg.contains("(a) Euler angles: estimate ± 1σ, static windows"));
     assert!(!svg.contains("pseudo measurement"), "a legend for nothing");
+}
+
+#[test]
+fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9]);
+}
+
+/// Turning about one axis with a wobble of 0.1 rad/s about the others, as a sensor on a vehicle
+/// or on a board sliding flat: the couplings of the turning axis are still found. (Without any
+/// wobble, as on a turntable, the magnetometer cannot be calibrated along that axis: the field's
+/// vertical part, the bias, scale and couplings of that axis are one unknown, and the estimate
+/// does not converge, with or without the couplings.)
+#[test]
+fn a_sensor_turning_about_one_axis_with_a_wobble_gives_its_true_errors_too() {
+    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9]);
 }
