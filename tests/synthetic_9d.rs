@@ -142,6 +142,15 @@ fn write_recording(path: &Path, amplitude: [f64; 3]) {
     let delay_steps = (error("mag_delay") * RATE_HZ * SUBSTEPS as f64).round() as usize;
     // NED to BROAD's ENU, v_ENU = q_c v_NED q_c*.
     let to_enu = [0.0, 0.5f64.sqrt(), 0.5f64.sqrt(), 0.0];
+    // The errors per axis, in the model's form.
+    let per_axis = |prefix: &str| ["x", "y", "z"].map(|a| error(&format!("{prefix}_{a}")));
+    let (gyro_scale, gyro_bias, mag_bias) = (
+        per_axis("gyro_scale"),
+        per_axis("gyro_bias"),
+        per_axis("mag_bias"),
+    );
+    let (sy, sz) = (error("mag_scale_y"), error("mag_scale_z"));
+    let (cxy, cxz, cyz) = (error("mag_xy"), error("mag_xz"), error("mag_yz"));
     let mut csv = String::from(
         "time_s,gyro_x,gyro_y,gyro_z,acc_x,acc_y,acc_z,mag_x,mag_y,mag_z,truth_qw,truth_qx,truth_qy,truth_qz,movement\n",
     );
@@ -149,27 +158,19 @@ fn write_recording(path: &Path, amplitude: [f64; 3]) {
         let t = k as f64 * h;
         let q = fine[k * SUBSTEPS];
         let w = body_rate(t, amplitude);
-        let axes = ["x", "y", "z"];
-        let gyro: Vec<f64> = (0..3)
-            .map(|i| {
-                (1.0 + error(&format!("gyro_scale_{}", axes[i]))) * w[i]
-                    + error(&format!("gyro_bias_{}", axes[i]))
-                    + gyro_noise.sample(&mut rng)
-            })
-            .collect();
+        let gyro: [f64; 3] = std::array::from_fn(|i| {
+            (1.0 + gyro_scale[i]) * w[i] + gyro_bias[i] + gyro_noise.sample(&mut rng)
+        });
         let up = to_sensor(q, [0.0, 0.0, -GRAVITY]);
-        let acc: Vec<f64> = up.iter().map(|a| a + acc_noise.sample(&mut rng)).collect();
+        let acc = up.map(|a| a + acc_noise.sample(&mut rng));
         let b = to_sensor(fine[(k * SUBSTEPS).saturating_sub(delay_steps)], field_ned);
-        let (sy, sz) = (error("mag_scale_y"), error("mag_scale_z"));
-        let (cxy, cxz, cyz) = (error("mag_xy"), error("mag_xz"), error("mag_yz"));
         let soft = [
             b[0] + cxy * b[1] + cxz * b[2],
             cxy * b[0] + (1.0 + sy) * b[1] + cyz * b[2],
             cxz * b[0] + cyz * b[1] + (1.0 + sz) * b[2],
         ];
-        let mag: Vec<f64> = (0..3)
-            .map(|i| soft[i] + error(&format!("mag_bias_{}", axes[i])) + mag_noise.sample(&mut rng))
-            .collect();
+        let mag: [f64; 3] =
+            std::array::from_fn(|i| soft[i] + mag_bias[i] + mag_noise.sample(&mut rng));
         let truth = quat_mul(to_enu, q);
         let moving = (REST_S..=REST_S + MOTION_S).contains(&t);
         write!(csv, "{t}").expect("write");
