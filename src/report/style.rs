@@ -30,7 +30,6 @@ pub(super) const DESC_PT: f64 = 19.0;
 pub(super) const ANGLES: [&str; 3] = ["roll", "pitch", "yaw"];
 pub(super) const AXES: [&str; 3] = ["x", "y", "z"];
 
-/// Panel captions; [`lettered`] puts the panel's letter in front.
 /// Panel (a)'s caption: the estimate, then what else the panel shows of this recording (one
 /// without a hill has neither pseudo attitude measurements nor phases).
 pub(super) fn angles_caption(pseudo: bool, phases: bool, static_windows: bool) -> String {
@@ -45,6 +44,8 @@ pub(super) fn angles_caption(pseudo: bool, phases: bool, static_windows: bool) -
     .collect();
     format!("Euler angles: {}", shown.join(", "))
 }
+
+/// Panel captions; [`lettered`] puts the panel's letter in front.
 pub(super) const TITLE_MAG: &str = "Magnetometer: estimated vs measured";
 pub(super) const TITLE_GYRO: &str = "Gyroscope corrected by the estimated bias";
 pub(super) const TITLE_SIGMA: &str = "σ of the initial attitude";
