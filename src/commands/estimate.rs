@@ -188,7 +188,8 @@ fn channels(rec: &Recording) -> est::Recording {
     super::orientation::channels(rec, false)
 }
 
-fn log_line(names: &[String], rec: &IterationRecord) -> String {
+/// One optimiser step of `params.json`'s log.
+pub(super) fn log_line(names: &[String], rec: &IterationRecord) -> String {
     let outcome = step_outcome(rec.accepted, rec.rejection.as_ref());
     let active: Vec<&str> = rec
         .active_bounds

@@ -25,8 +25,8 @@ use telemark_models::Model;
 
 use super::estimate::report_inputs::{noise_report, noise_sigma};
 use super::estimate::{
-    Attitude, attitude_of, disturbance_spans, noise_parameters, params_with, robustness_reports,
-    theta_entry,
+    Attitude, attitude_of, disturbance_spans, log_line, noise_parameters, params_with,
+    robustness_reports, theta_entry,
 };
 use crate::formats::output::{
     AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
@@ -215,6 +215,7 @@ fn params_of(
         .collect();
     parameters.extend(noise_parameters(r));
     let mut log = warnings.to_vec();
+    log.extend(r.log.iter().map(|l| log_line(&r.names, l)));
     log.push(if r.converged {
         format!(
             "the model `{}` converged after {} iterations",
