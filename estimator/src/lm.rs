@@ -21,12 +21,19 @@
 //! otherwise the QP is solved by clarabel and then *polished*: the active set identified by the
 //! interior-point solution is fixed exactly at its bounds and the free block is re-solved by
 //! Cholesky, so steps are exact and bound-constrained parameters land exactly on their bound.
+//! The log standard deviations among θ ([`Objective::log_std_entries`]) then move in their
+//! variance ([`variance_step`]), where the Fisher step of a white noise is exact.
 //!
 //! # Damping
 //! The gain ratio ρ = (actual decrease) / (decrease predicted by the undamped model
 //! `gᵀδ + ½δᵀHδ`) drives Nielsen's update: accept if ρ > `min_gain_ratio`, then
 //! `λ ← λ·max(1/3, 1 − (2ρ − 1)³)`, `ν ← 2`; otherwise `λ ← λ·ν`, `ν ← 2ν`. A non-finite trial
 //! cost or a failed QP counts as a rejection.
+//!
+//! # Curvature
+//! `H` is the objective's information, corrected after each accepted step along that step to
+//! the curvature its gradients measured ([`Secant`]); the information itself is what the
+//! [`Fit`] returns for the Cramér-Rao bounds.
 //!
 //! # Relaxation
 //! At the start of every accepted iteration (and once at θ₀) [`Objective::relax`] may re-estimate
@@ -59,6 +66,29 @@ pub trait Objective {
 
     /// Cost at θ, and if `derivatives` is set also its gradient and information matrix.
     fn evaluate(&mut self, theta: &[f64], derivatives: bool) -> Result<Evaluation, Self::Error>;
+
+    /// The entries of θ that are the logarithm `η = ln σ` of a noise's standard deviation, whose
+    /// steps are taken in the variance (see [`variance_step`]). None by default.
+    fn log_std_entries(&self) -> Vec<usize> {
+        Vec::new()
+    }
+}
+
+/// Smallest variance ratio `σ²_new / σ²` of one step in a log standard deviation.
+const MIN_VARIANCE_RATIO: f64 = 1e-2;
+
+/// The move of a log standard deviation `η` for the model's step `δ`: the step taken in the
+/// variance `v = e^{2η}`, whose first-order change `2v δ` it is, so `Δη = ½ ln(1 + 2δ)`.
+///
+/// The Fisher information of `η` is the expected curvature, which is too large by the ratio
+/// `σ²/σ̂²` while σ is above its optimum and too small below: for white residuals of variance
+/// `r σ²` the Gauss-Newton step is `(r − 1)/2`, so from 2× above the optimum it goes half the
+/// way (`−0.375` instead of `−0.69`) and from below it overshoots. In the variance the same step
+/// is exact, `½ ln r`, because a variance enters the innovations' covariance linearly. The two
+/// agree to first order, so the decrease the model predicts is unchanged. A step that would make
+/// the variance non-positive is capped at a variance 100× smaller.
+fn variance_step(delta: f64) -> f64 {
+    0.5 * (1.0 + 2.0 * delta).max(MIN_VARIANCE_RATIO).ln()
 }
 
 /// One evaluation of an [`Objective`].
@@ -244,7 +274,8 @@ pub struct IterationRecord {
     pub cost: f64,
     /// λ used for this step.
     pub damping: f64,
-    /// Trial θ − θ (empty if the QP failed).
+    /// The model's step δ (empty if the QP failed); the trial θ differs from θ + δ in the
+    /// log standard deviations ([`Objective::log_std_entries`]).
     pub step: Vec<f64>,
     /// `‖D^½δ‖`.
     pub step_norm: f64,
@@ -330,6 +361,78 @@ struct Point {
     cost: f64,
     gradient: Vec<f64>,
     information: Mat<f64>,
+    /// [`Objective::relax`] changed the cost function at this point.
+    relaxed: bool,
+}
+
+/// Bounds of the curvature ratio `κ` a [`Secant`] corrects by: only a model too curved along
+/// the step (its steps too short), by at most 2.5×.
+const SECANT_RATIO: std::ops::RangeInclusive<f64> = 0.4..=0.95;
+/// Accepted steps in a row whose gain ratio was in this range before a [`Secant`] is made: the
+/// decrease under-predicted as a model too curved predicts it (`ρ = 2 − κ` for a quadratic),
+/// not the first steps from a far start, where it says nothing about the curvature near the
+/// optimum.
+const SECANT_GAINS: std::ops::RangeInclusive<f64> = 1.05..=1.6;
+const SECANT_AFTER: usize = 2;
+
+/// A rank-one correction of the information along an accepted step `s`, so that the model's
+/// curvature there is the one the gradients measured: `H = F + (κ − 1) F s sᵀ F / sᵀ F s` with
+/// `κ = sᵀ (g₊ − g) / sᵀ F s`.
+///
+/// The Fisher information is the expected curvature. Where the data are not what the model
+/// says (accelerations taken for gravity, a field that is not uniform), it can differ from the
+/// cost's own curvature in some direction, and Gauss-Newton then converges along it only
+/// linearly: on BROAD's trials the gain ratio stayed at 1.3-1.4 for eight steps, each closing
+/// a third of the distance. The correction touches only the direction of the step (in the
+/// F-metric the others keep their curvature) and keeps `H ≥ κ F` positive definite. It is made
+/// once the gain ratios have shown the pattern ([`SECANT_GAINS`]), measured again along every
+/// later step, and kept while a step measures nothing in [`SECANT_RATIO`] (a step across the
+/// direction, which then needs no correction). The Cramér-Rao bounds still use `F`.
+struct Secant {
+    s: Vec<f64>,
+    kappa: f64,
+}
+
+impl Secant {
+    /// The correction along the step from `previous` to `next`, if it is worth making.
+    fn along(previous: &Point, next: &Point) -> Option<Secant> {
+        if next.relaxed {
+            return None;
+        }
+        let n = next.theta.len();
+        let s: Vec<f64> = (0..n).map(|i| next.theta[i] - previous.theta[i]).collect();
+        let sfs = quadratic_form(&next.information, &s);
+        let sy: f64 = (0..n)
+            .map(|i| s[i] * (next.gradient[i] - previous.gradient[i]))
+            .sum();
+        let kappa = sy / sfs;
+        (sfs > 0.0 && SECANT_RATIO.contains(&kappa)).then_some(Secant { s, kappa })
+    }
+
+    /// `h` corrected along the step, with `information` its F.
+    fn add_to(&self, h: &mut Mat<f64>, information: &Mat<f64>) {
+        let n = self.s.len();
+        let fs: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| information[(i, j)] * self.s[j]).sum())
+            .collect();
+        let sfs: f64 = self.s.iter().zip(&fs).map(|(a, b)| a * b).sum();
+        if sfs > 0.0 {
+            let coef = (self.kappa - 1.0) / sfs;
+            for (i, fi) in fs.iter().enumerate() {
+                for (j, fj) in fs.iter().enumerate() {
+                    h[(i, j)] += coef * fi * fj;
+                }
+            }
+        }
+    }
+}
+
+/// `sᵀ F s`.
+fn quadratic_form(f: &Mat<f64>, s: &[f64]) -> f64 {
+    let n = s.len();
+    (0..n)
+        .map(|i| s[i] * (0..n).map(|j| f[(i, j)] * s[j]).sum::<f64>())
+        .sum()
 }
 
 /// Counts evaluations and validates what the objective returns.
@@ -403,6 +506,7 @@ impl<O: Objective + ?Sized> Counted<'_, O> {
                 cost,
                 gradient,
                 information,
+                relaxed: changed,
             }),
             _ => Err(()),
         })
@@ -507,6 +611,9 @@ pub fn minimize<O: Objective + ?Sized>(
     // The final point when its derivatives are skipped: θ and its cost.
     let mut bare: Option<(Vec<f64>, f64)> = None;
     let mut d = scaling(&point.information, settings.diagonal_floor);
+    let log_std = obj.objective.log_std_entries();
+    let mut secant: Option<Secant> = None;
+    let mut under_predicted = 0;
 
     let status = loop {
         if iterations >= settings.max_iterations {
@@ -528,7 +635,12 @@ pub fn minimize<O: Objective + ?Sized>(
             .zip(&point.theta)
             .map(|(b, t)| b - t)
             .collect();
-        let mut damped = point.information.clone();
+        // The model's curvature: the information, corrected along the last step.
+        let mut curvature = point.information.clone();
+        if let Some(secant) = &secant {
+            secant.add_to(&mut curvature, &point.information);
+        }
+        let mut damped = curvature.clone();
         for (i, di) in d.iter().enumerate() {
             damped[(i, i)] += damping * di;
         }
@@ -552,8 +664,18 @@ pub fn minimize<O: Objective + ?Sized>(
             Some(trial) => trial.iter().zip(&point.theta).map(|(a, b)| a - b).collect(),
             None => Vec::new(),
         };
+        // The point evaluated: the log standard deviations off their bounds moved in the variance.
+        let trial = trial.map(|mut trial| {
+            for &i in &log_std {
+                if trial[i] > bounds.lower[i] && trial[i] < bounds.upper[i] {
+                    trial[i] = (point.theta[i] + variance_step(delta[i]))
+                        .clamp(bounds.lower[i], bounds.upper[i]);
+                }
+            }
+            trial
+        });
         let step_norm = scaled_norm(&d, &delta);
-        let predicted = -model(&point.information, &point.gradient, &delta);
+        let predicted = -model(&curvature, &point.gradient, &delta);
         let tiny = step_norm
             <= settings.step_tolerance * (scaled_norm(&d, &point.theta) + settings.step_tolerance);
         if trial.is_some() && tiny && !last_trial_non_finite {
@@ -655,7 +777,17 @@ pub fn minimize<O: Objective + ?Sized>(
             break Status::Converged { reason };
         }
         match obj.point(trial, Some(eval))? {
-            Ok(next) => point = next,
+            Ok(next) => {
+                under_predicted = if SECANT_GAINS.contains(&gain) {
+                    under_predicted + 1
+                } else {
+                    0
+                };
+                if under_predicted >= SECANT_AFTER || secant.is_some() {
+                    secant = Secant::along(&point, &next).or(secant);
+                }
+                point = next;
+            }
             Err(()) => break Status::NonFiniteDerivatives,
         }
         d = scaling(&point.information, settings.diagonal_floor);

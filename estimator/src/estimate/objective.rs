@@ -675,4 +675,10 @@ impl<M: Model + ?Sized> Objective for MlObjective<'_, M> {
             None => Evaluation::with_derivatives(cost, vec![f64::NAN; nt], vec![f64::NAN; nt * nt]),
         })
     }
+
+    /// Every noise parameter is `η = ln σ` of a variance in `Q` or `R`.
+    fn log_std_entries(&self) -> Vec<usize> {
+        let noise = &self.ctx.setup.noise;
+        (noise.first..noise.first + noise.parameters.len()).collect()
+    }
 }

@@ -843,3 +843,119 @@ fn invalid_input_is_an_error() {
         Err(LmError::InvalidSettings(_))
     ));
 }
+
+/// The negative log-likelihood of white residuals in the log standard deviation `η`,
+/// `Σ_k (η + ½ e_k² e^{−2η})`, with its Fisher information `2N`; `log_std` says whether η is
+/// declared a log standard deviation.
+struct WhiteNoise {
+    squares: f64,
+    count: f64,
+    log_std: bool,
+}
+
+impl Objective for WhiteNoise {
+    type Error = Infallible;
+    fn evaluate(&mut self, theta: &[f64], _: bool) -> Result<Evaluation, Infallible> {
+        let ratio = self.squares * (-2.0 * theta[0]).exp();
+        Ok(Evaluation::with_derivatives(
+            self.count * theta[0] + 0.5 * ratio,
+            vec![self.count - ratio],
+            vec![2.0 * self.count],
+        ))
+    }
+
+    fn log_std_entries(&self) -> Vec<usize> {
+        if self.log_std { vec![0] } else { Vec::new() }
+    }
+}
+
+#[test]
+fn a_white_noise_variance_is_found_in_one_step_in_the_variance() {
+    // 1000 residuals of mean square 0.25: the optimum is σ = 0.5, η = ln 0.5.
+    let optimum = 0.5f64.ln();
+    let settings = Settings {
+        cost_tolerance: 1e-14,
+        ..Settings::default()
+    };
+    for start in [3.0f64, 1.1, 0.2] {
+        let fit = |log_std| {
+            let mut objective = WhiteNoise {
+                squares: 250.0,
+                count: 1000.0,
+                log_std,
+            };
+            minimize(
+                &mut objective,
+                &[start.ln()],
+                &Bounds::unbounded(1),
+                &settings,
+            )
+            .unwrap()
+        };
+        let (in_variance, in_log) = (fit(true), fit(false));
+        for f in [&in_variance, &in_log] {
+            assert!(f.converged, "{:?}", f.status);
+            assert!((f.theta[0] - optimum).abs() < 1e-6, "{}", f.theta[0]);
+            assert_monotone(f);
+        }
+        // The first step lands on the optimum up to the damping: λ = 1e-3 shortens δ by 1e-3,
+        // which from 6× above leaves the variance 3.5 % high (1 + 2δ = 0.028 + 0.001).
+        let first = &in_variance.log[0];
+        let landed = (first.step.len() == 1).then(|| start.ln() + variance_step(first.step[0]));
+        assert!(
+            (landed.unwrap() - optimum).abs() < 0.02,
+            "start σ {start}: first step to {landed:?}"
+        );
+        // In ln σ the Fisher steps fall short from above (or overshoot from below).
+        assert!(
+            in_variance.iterations + 2 <= in_log.iterations,
+            "start σ {start}: {} iterations in the variance, {} in ln σ",
+            in_variance.iterations,
+            in_log.iterations
+        );
+    }
+}
+
+/// `10 + ½ ((θ₀ − 3)² + 4 (θ₁ + 2)²)` with an information 1.6× too large along θ₀, as a
+/// Fisher information can
+/// be for data the model does not describe: Gauss-Newton steps close only 1 − 1/1.6 of the
+/// distance along θ₀, with the gain ratio at 2 − 1/1.6 = 1.375.
+struct OverCurved;
+
+impl Objective for OverCurved {
+    type Error = Infallible;
+    fn evaluate(&mut self, theta: &[f64], _: bool) -> Result<Evaluation, Infallible> {
+        let (a, b) = (theta[0] - 3.0, theta[1] + 2.0);
+        Ok(Evaluation::with_derivatives(
+            10.0 + 0.5 * (a * a + 4.0 * b * b),
+            vec![a, 4.0 * b],
+            vec![1.6, 0.0, 0.0, 4.0],
+        ))
+    }
+}
+
+#[test]
+fn a_secant_corrects_an_information_too_curved_along_the_steps() {
+    let fit = minimize(
+        &mut OverCurved,
+        &[1.0, 1.0],
+        &Bounds::unbounded(2),
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!(fit.converged, "{:?}", fit.status);
+    assert!(
+        (fit.theta[0] - 3.0).abs() < 1e-4 && (fit.theta[1] + 2.0).abs() < 1e-4,
+        "{:?}",
+        fit.theta
+    );
+    // Plain Gauss-Newton contracts θ₀'s error by 0.375 a step: 12 steps to a decrease below
+    // the cost tolerance (1e-9 here). Two steps show the pattern, the next is corrected.
+    assert!(fit.iterations <= 5, "{} iterations", fit.iterations);
+    let gains: Vec<f64> = fit.log.iter().map(|r| r.gain_ratio).collect();
+    assert!((gains[1] - 1.375).abs() < 0.01, "{gains:?}");
+    assert!((gains[gains.len() - 1] - 1.0).abs() < 0.01, "{gains:?}");
+    // The information returned for the Cramér-Rao bounds is the objective's, uncorrected.
+    assert_eq!(fit.information.as_deref(), Some(&[1.6, 0.0, 0.0, 4.0][..]));
+    assert_monotone(&fit);
+}
