@@ -396,9 +396,6 @@ struct Secant {
 impl Secant {
     /// The correction along the step from `previous` to `next`, if it is worth making.
     fn along(previous: &Point, next: &Point) -> Option<Secant> {
-        if next.relaxed {
-            return None;
-        }
         let n = next.theta.len();
         let s: Vec<f64> = (0..n).map(|i| next.theta[i] - previous.theta[i]).collect();
         let sfs = quadratic_form(&next.information, &s);
@@ -783,7 +780,10 @@ pub fn minimize<O: Objective + ?Sized>(
                 } else {
                     0
                 };
-                if under_predicted >= SECANT_AFTER || secant.is_some() {
+                if next.relaxed {
+                    // A changed cost function: its curvature is measured afresh.
+                    (secant, under_predicted) = (None, 0);
+                } else if under_predicted >= SECANT_AFTER || secant.is_some() {
                     secant = Secant::along(&point, &next).or(secant);
                 }
                 point = next;
