@@ -289,6 +289,25 @@ pub struct IterationRecord {
     pub active_bounds: Vec<usize>,
 }
 
+impl IterationRecord {
+    /// An attempt whose QP could not be solved: nothing was evaluated.
+    fn qp_failed(iteration: usize, cost_before: f64, damping: f64, reason: String) -> Self {
+        Self {
+            iteration,
+            cost_before,
+            cost: f64::NAN,
+            damping,
+            step: Vec::new(),
+            step_norm: f64::NAN,
+            predicted_decrease: f64::NAN,
+            gain_ratio: f64::NAN,
+            accepted: false,
+            rejection: Some(Rejection::QpFailed { reason }),
+            active_bounds: Vec::new(),
+        }
+    }
+}
+
 /// Result of [`minimize`]. Cost, gradient and information all refer to `theta` under the final
 /// relaxation, ready for [`cramer_rao`].
 #[derive(Clone, Debug, PartialEq)]
@@ -327,6 +346,47 @@ impl Fit {
             &bounds.at_bound(&self.theta),
             settings,
         ))
+    }
+
+    /// The fit ending at `point`, or at `bare` (θ and its cost) when its derivatives were
+    /// skipped.
+    fn at<O: ?Sized>(
+        point: Point,
+        bare: Option<(Vec<f64>, f64)>,
+        status: Status,
+        iterations: usize,
+        counted: &Counted<'_, O>,
+        damping: f64,
+        log: Vec<IterationRecord>,
+    ) -> Self {
+        let n = point.theta.len();
+        let (theta, cost, gradient, information) = match bare {
+            Some((theta, cost)) => (theta, cost, None, None),
+            None => {
+                let information = (0..n * n)
+                    .map(|k| point.information[(k / n, k % n)])
+                    .collect();
+                (
+                    point.theta,
+                    point.cost,
+                    Some(point.gradient),
+                    Some(information),
+                )
+            }
+        };
+        Fit {
+            information,
+            theta,
+            cost,
+            gradient,
+            converged: matches!(status, Status::Converged { .. }),
+            status,
+            iterations,
+            evaluations: counted.evaluations,
+            derivative_evaluations: counted.derivative_evaluations,
+            damping,
+            log,
+        }
     }
 }
 
@@ -577,6 +637,75 @@ fn model(h: &Mat<f64>, g: &[f64], delta: &[f64]) -> f64 {
     qp::quadratic(h.as_ref(), g, delta)
 }
 
+/// The step of the damped model `damped` from `point` within `bounds`: the QP's `δ`, exactly
+/// on the bounds it made active, and the point to evaluate, where the log standard deviations
+/// off their bounds move in their variance.
+fn propose(
+    point: &Point,
+    damped: &Mat<f64>,
+    bounds: &Bounds,
+    log_std: &[usize],
+) -> Result<(Vec<f64>, Vec<f64>), qp::QpFailure> {
+    let theta = &point.theta;
+    let lo: Vec<f64> = bounds.lower.iter().zip(theta).map(|(b, t)| b - t).collect();
+    let hi: Vec<f64> = bounds.upper.iter().zip(theta).map(|(b, t)| b - t).collect();
+    let step = qp::solve_box_qp(damped.as_ref(), &point.gradient, &lo, &hi)?;
+    let mut on_bounds: Vec<f64> = theta
+        .iter()
+        .enumerate()
+        .map(|(i, t)| (t + step.delta[i]).clamp(bounds.lower[i], bounds.upper[i]))
+        .collect();
+    for &(i, upper) in &step.active {
+        on_bounds[i] = if upper {
+            bounds.upper[i]
+        } else {
+            bounds.lower[i]
+        };
+    }
+    let delta: Vec<f64> = on_bounds.iter().zip(theta).map(|(a, b)| a - b).collect();
+    let mut trial = on_bounds;
+    for &i in log_std {
+        if trial[i] > bounds.lower[i] && trial[i] < bounds.upper[i] {
+            trial[i] = (theta[i] + variance_step(delta[i])).clamp(bounds.lower[i], bounds.upper[i]);
+        }
+    }
+    Ok((delta, trial))
+}
+
+/// When the model's curvature is corrected by a [`Secant`], and by which.
+#[derive(Default)]
+struct CurvatureTracker {
+    secant: Option<Secant>,
+    /// Accepted steps in a row with a gain ratio in [`SECANT_GAINS`].
+    under_predicted: usize,
+}
+
+impl CurvatureTracker {
+    /// The model's curvature at `point`.
+    fn curvature(&self, point: &Point) -> Mat<f64> {
+        let mut h = point.information.clone();
+        if let Some(secant) = &self.secant {
+            secant.add_to(&mut h, &point.information);
+        }
+        h
+    }
+
+    /// After the step from `previous` to `next` was accepted with gain ratio `gain`.
+    fn accepted(&mut self, gain: f64, previous: &Point, next: &Point) {
+        self.under_predicted = if SECANT_GAINS.contains(&gain) {
+            self.under_predicted + 1
+        } else {
+            0
+        };
+        if next.relaxed {
+            // A changed cost function: its curvature is measured afresh.
+            *self = Self::default();
+        } else if self.under_predicted >= SECANT_AFTER || self.secant.is_some() {
+            self.secant = Secant::along(previous, next).or(self.secant.take());
+        }
+    }
+}
+
 /// Minimises `objective` from `theta0` within `bounds`.
 ///
 /// Returns `Err` only for invalid input, unusable initial point or an objective `Err`; every
@@ -609,8 +738,7 @@ pub fn minimize<O: Objective + ?Sized>(
     let mut bare: Option<(Vec<f64>, f64)> = None;
     let mut d = scaling(&point.information, settings.diagonal_floor);
     let log_std = obj.objective.log_std_entries();
-    let mut secant: Option<Secant> = None;
-    let mut under_predicted = 0;
+    let mut tracker = CurvatureTracker::default();
 
     let status = loop {
         if iterations >= settings.max_iterations {
@@ -620,57 +748,16 @@ pub fn minimize<O: Objective + ?Sized>(
             break Status::Stalled;
         }
 
-        let lo: Vec<f64> = bounds
-            .lower
-            .iter()
-            .zip(&point.theta)
-            .map(|(b, t)| b - t)
-            .collect();
-        let hi: Vec<f64> = bounds
-            .upper
-            .iter()
-            .zip(&point.theta)
-            .map(|(b, t)| b - t)
-            .collect();
-        // The model's curvature: the information, corrected along the last step.
-        let mut curvature = point.information.clone();
-        if let Some(secant) = &secant {
-            secant.add_to(&mut curvature, &point.information);
-        }
+        // The model's curvature: the information, corrected along the last steps.
+        let curvature = tracker.curvature(&point);
         let mut damped = curvature.clone();
         for (i, di) in d.iter().enumerate() {
             damped[(i, i)] += damping * di;
         }
-        let step = qp::solve_box_qp(damped.as_ref(), &point.gradient, &lo, &hi);
-        // Trial point, exactly on the bounds the step made active.
-        let trial = step.as_ref().ok().map(|step| {
-            let mut trial = point.theta.clone();
-            for (i, t) in trial.iter_mut().enumerate() {
-                *t = (*t + step.delta[i]).clamp(bounds.lower[i], bounds.upper[i]);
-            }
-            for &(i, upper) in &step.active {
-                trial[i] = if upper {
-                    bounds.upper[i]
-                } else {
-                    bounds.lower[i]
-                };
-            }
-            trial
-        });
-        let delta: Vec<f64> = match &trial {
-            Some(trial) => trial.iter().zip(&point.theta).map(|(a, b)| a - b).collect(),
-            None => Vec::new(),
+        let (delta, trial, qp_failure) = match propose(&point, &damped, bounds, &log_std) {
+            Ok((delta, trial)) => (delta, Some(trial), None),
+            Err(failure) => (Vec::new(), None, Some(failure.to_string())),
         };
-        // The point evaluated: the log standard deviations off their bounds moved in the variance.
-        let trial = trial.map(|mut trial| {
-            for &i in &log_std {
-                if trial[i] > bounds.lower[i] && trial[i] < bounds.upper[i] {
-                    trial[i] = (point.theta[i] + variance_step(delta[i]))
-                        .clamp(bounds.lower[i], bounds.upper[i]);
-                }
-            }
-            trial
-        });
         let step_norm = scaled_norm(&d, &delta);
         let predicted = -model(&curvature, &point.gradient, &delta);
         let tiny = step_norm
@@ -680,32 +767,23 @@ pub fn minimize<O: Objective + ?Sized>(
                 reason: ConvergenceReason::StepSize,
             };
         }
-        let failure = match step {
-            Err(failure) => Some(failure.to_string()),
+        let failure = match qp_failure {
+            Some(failure) => Some(failure),
             // Only an inaccurate QP solution predicts no decrease for a non-negligible step.
-            Ok(_) if predicted.is_nan() || predicted <= 0.0 => {
+            None if predicted.is_nan() || predicted <= 0.0 => {
                 Some("no predicted decrease".to_owned())
             }
-            Ok(_) => None,
+            None => None,
         };
         let trial = match (trial, failure) {
             (Some(trial), None) => trial,
             (_, failure) => {
-                log.push(IterationRecord {
-                    iteration: iterations,
-                    cost_before: point.cost,
-                    cost: f64::NAN,
+                log.push(IterationRecord::qp_failed(
+                    iterations,
+                    point.cost,
                     damping,
-                    step: Vec::new(),
-                    step_norm: f64::NAN,
-                    predicted_decrease: f64::NAN,
-                    gain_ratio: f64::NAN,
-                    accepted: false,
-                    rejection: Some(Rejection::QpFailed {
-                        reason: failure.unwrap_or_default(),
-                    }),
-                    active_bounds: Vec::new(),
-                });
+                    failure.unwrap_or_default(),
+                ));
                 damping *= nu;
                 nu *= 2.0;
                 continue;
@@ -775,17 +853,7 @@ pub fn minimize<O: Objective + ?Sized>(
         }
         match obj.point(trial, Some(eval))? {
             Ok(next) => {
-                under_predicted = if SECANT_GAINS.contains(&gain) {
-                    under_predicted + 1
-                } else {
-                    0
-                };
-                if next.relaxed {
-                    // A changed cost function: its curvature is measured afresh.
-                    (secant, under_predicted) = (None, 0);
-                } else if under_predicted >= SECANT_AFTER || secant.is_some() {
-                    secant = Secant::along(&point, &next).or(secant);
-                }
+                tracker.accepted(gain, &point, &next);
                 point = next;
             }
             Err(()) => break Status::NonFiniteDerivatives,
@@ -796,31 +864,5 @@ pub fn minimize<O: Objective + ?Sized>(
         }
     };
 
-    let (theta, cost, gradient, information) = match bare {
-        Some((theta, cost)) => (theta, cost, None, None),
-        None => {
-            let information = (0..n * n)
-                .map(|k| point.information[(k / n, k % n)])
-                .collect();
-            (
-                point.theta,
-                point.cost,
-                Some(point.gradient),
-                Some(information),
-            )
-        }
-    };
-    Ok(Fit {
-        information,
-        theta,
-        cost,
-        gradient,
-        converged: matches!(status, Status::Converged { .. }),
-        status,
-        iterations,
-        evaluations: obj.evaluations,
-        derivative_evaluations: obj.derivative_evaluations,
-        damping,
-        log,
-    })
+    Ok(Fit::at(point, bare, status, iterations, &obj, damping, log))
 }
