@@ -165,7 +165,8 @@ pub struct Settings {
     /// Converged also when after an accepted step both the actual and the predicted decrease
     /// are at most this, absolutely: for a negative log-likelihood a decrease of ½ moves a
     /// parameter by about one σ, so a decrease far below it is statistically nothing, whatever
-    /// the size of the cost. Default 0 (off).
+    /// the size of the cost. And converged at a point just reached when the undamped model
+    /// predicts at most a tenth of this from there: its step is not tried. Default 0 (off).
     pub decrease_tolerance: f64,
     /// Converged when a proposed (or accepted) step satisfies
     /// `‖D^½δ‖ ≤ step_tolerance · (‖D^½θ‖ + step_tolerance)`; the D-scaled norm makes the test
@@ -672,6 +673,35 @@ fn propose(
     Ok((delta, trial))
 }
 
+/// The fraction of [`Settings::decrease_tolerance`] below which the undamped model's remaining
+/// decrease ends a run at a point it has reached, before its step is tried. Only for that
+/// absolute tolerance (a likelihood's statistically negligible decrease), so that a run by the
+/// relative one alone takes the same steps as before, and not at a relaxed point, whose next
+/// relaxation may move the cost function.
+const NEGLIGIBLE_REMAINDER: f64 = 0.1;
+
+/// The decrease the undamped model predicts from `point` to its constrained minimum: a run
+/// whose remainder is far below its tolerance has converged, and the cost evaluation of a
+/// step that cannot matter is saved (`+∞` if the step cannot be computed).
+fn remaining_decrease(
+    point: &Point,
+    curvature: &Mat<f64>,
+    bounds: &Bounds,
+    log_std: &[usize],
+) -> f64 {
+    match propose(point, curvature, bounds, log_std) {
+        Ok((delta, _)) => {
+            let predicted = -model(curvature, &point.gradient, &delta);
+            if predicted.is_nan() {
+                f64::INFINITY
+            } else {
+                predicted
+            }
+        }
+        Err(_) => f64::INFINITY,
+    }
+}
+
 /// When the model's curvature is corrected by a [`Secant`], and by which.
 #[derive(Default)]
 struct CurvatureTracker {
@@ -739,6 +769,8 @@ pub fn minimize<O: Objective + ?Sized>(
     let mut d = scaling(&point.information, settings.diagonal_floor);
     let log_std = obj.objective.log_std_entries();
     let mut tracker = CurvatureTracker::default();
+    // The current point has just been reached and not yet tested by its remaining decrease.
+    let mut fresh_point = false;
 
     let status = loop {
         if iterations >= settings.max_iterations {
@@ -750,6 +782,18 @@ pub fn minimize<O: Objective + ?Sized>(
 
         // The model's curvature: the information, corrected along the last steps.
         let curvature = tracker.curvature(&point);
+        let tolerance =
+            (settings.cost_tolerance * point.cost.abs()).max(settings.decrease_tolerance);
+        if std::mem::take(&mut fresh_point)
+            && settings.decrease_tolerance > 0.0
+            && !point.relaxed
+            && remaining_decrease(&point, &curvature, bounds, &log_std)
+                <= NEGLIGIBLE_REMAINDER * settings.decrease_tolerance
+        {
+            break Status::Converged {
+                reason: ConvergenceReason::CostChange,
+            };
+        }
         let mut damped = curvature.clone();
         for (i, di) in d.iter().enumerate() {
             damped[(i, i)] += damping * di;
@@ -838,8 +882,6 @@ pub fn minimize<O: Objective + ?Sized>(
         iterations += 1;
         damping *= (1.0 - (2.0 * gain - 1.0).powi(3)).max(1.0 / 3.0);
         nu = 2.0;
-        let tolerance =
-            (settings.cost_tolerance * point.cost.abs()).max(settings.decrease_tolerance);
         let converged = if actual <= tolerance && predicted <= tolerance {
             Some(ConvergenceReason::CostChange)
         } else if tiny {
@@ -855,6 +897,7 @@ pub fn minimize<O: Objective + ?Sized>(
             Ok(next) => {
                 tracker.accepted(gain, &point, &next);
                 point = next;
+                fresh_point = true;
             }
             Err(()) => break Status::NonFiniteDerivatives,
         }

@@ -959,3 +959,35 @@ fn a_secant_corrects_an_information_too_curved_along_the_steps() {
     assert_eq!(fit.information.as_deref(), Some(&[1.6, 0.0, 0.0, 4.0][..]));
     assert_monotone(&fit);
 }
+
+#[test]
+fn a_negligible_remaining_decrease_ends_the_run_before_its_step_is_tried() {
+    let h = DMatrix::from_diagonal(&DVector::from_column_slice(&[2.0, 5.0]));
+    let min = DVector::from_column_slice(&[3.0, -4.0]);
+    let run = |decrease_tolerance| {
+        let mut obj = Quadratic {
+            h: h.clone(),
+            min: min.clone(),
+        };
+        let settings = Settings {
+            decrease_tolerance,
+            ..Settings::default()
+        };
+        minimize(&mut obj, &[0.0; 2], &Bounds::unbounded(2), &settings).unwrap()
+    };
+    // The first step, damped by λ = 1e-3, leaves 49 · 1e-6 of the decrease of 49: below a
+    // tenth of 0.01, so the run ends there, without the trial of a second step.
+    let early = run(0.01);
+    assert!(early.converged, "{:?}", early.status);
+    assert_eq!((early.iterations, early.log.len()), (1, 1));
+    // The start and the trial (this objective's evaluations carry their derivatives).
+    assert_eq!(early.evaluations, 2);
+    assert!(early.gradient.is_some());
+    // With the relative tolerance alone the run tries a second step, as before.
+    let relative = run(0.0);
+    assert!(relative.converged && relative.iterations >= 2);
+    assert!(relative.evaluations > early.evaluations);
+    for (a, b) in early.theta.iter().zip(min.iter()) {
+        assert!((a - b).abs() < 0.01, "{:?}", early.theta);
+    }
+}
