@@ -443,7 +443,7 @@ const SECANT_AFTER: usize = 2;
 /// The Fisher information is the expected curvature. Where the data are not what the model
 /// says (accelerations taken for gravity, a field that is not uniform), it can differ from the
 /// cost's own curvature in some direction, and Gauss-Newton then converges along it only
-/// linearly: on BROAD's trials the gain ratio stayed at 1.3-1.4 for eight steps, each closing
+/// linearly: on BROAD's trial 21 the gain ratio stayed at 1.32-1.37 for seven steps, each closing
 /// a third of the distance. The correction touches only the direction of the step (in the
 /// F-metric the others keep their curvature) and keeps `H ≥ κ F` positive definite. It is made
 /// once the gain ratios have shown the pattern ([`SECANT_GAINS`]), measured again along every
@@ -459,7 +459,7 @@ impl Secant {
     fn along(previous: &Point, next: &Point) -> Option<Secant> {
         let n = next.theta.len();
         let s: Vec<f64> = (0..n).map(|i| next.theta[i] - previous.theta[i]).collect();
-        let sfs = quadratic_form(&next.information, &s);
+        let sfs = dot(&s, &times(&next.information, &s));
         let sy: f64 = (0..n)
             .map(|i| s[i] * (next.gradient[i] - previous.gradient[i]))
             .sum();
@@ -469,11 +469,8 @@ impl Secant {
 
     /// `h` corrected along the step, with `information` its F.
     fn add_to(&self, h: &mut Mat<f64>, information: &Mat<f64>) {
-        let n = self.s.len();
-        let fs: Vec<f64> = (0..n)
-            .map(|i| (0..n).map(|j| information[(i, j)] * self.s[j]).sum())
-            .collect();
-        let sfs: f64 = self.s.iter().zip(&fs).map(|(a, b)| a * b).sum();
+        let fs = times(information, &self.s);
+        let sfs = dot(&self.s, &fs);
         if sfs > 0.0 {
             let coef = (self.kappa - 1.0) / sfs;
             for (i, fi) in fs.iter().enumerate() {
@@ -485,12 +482,15 @@ impl Secant {
     }
 }
 
-/// `sᵀ F s`.
-fn quadratic_form(f: &Mat<f64>, s: &[f64]) -> f64 {
-    let n = s.len();
-    (0..n)
-        .map(|i| s[i] * (0..n).map(|j| f[(i, j)] * s[j]).sum::<f64>())
-        .sum()
+/// `F s`.
+fn times(f: &Mat<f64>, s: &[f64]) -> Vec<f64> {
+    (0..s.len())
+        .map(|i| s.iter().enumerate().map(|(j, sj)| f[(i, j)] * sj).sum())
+        .collect()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Counts evaluations and validates what the objective returns.
