@@ -106,14 +106,15 @@ fn error(name: &str) -> f64 {
         .expect("a true error")
 }
 
-/// Writes the recording in BROAD's columns, the truth in its ENU convention.
-fn write_recording(path: &Path, amplitude: [f64; 3]) {
+/// Writes the recording in BROAD's columns, the truth in its ENU convention; `quiet` divides
+/// the sensors' white noise (0.004 rad/s, 0.03 m/s², 0.3 µT at 1).
+fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64) {
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
     let mut rng = StdRng::seed_from_u64(24);
-    let gyro_noise = Normal::new(0.0, 0.004).expect("σ");
-    let acc_noise = Normal::new(0.0, 0.03).expect("σ");
-    let mag_noise = Normal::new(0.0, 0.3).expect("σ");
+    let gyro_noise = Normal::new(0.0, 0.004 / quiet).expect("σ");
+    let acc_noise = Normal::new(0.0, 0.03 / quiet).expect("σ");
+    let mag_noise = Normal::new(0.0, 0.3 / quiet).expect("σ");
     let dip = DIP_DEG.to_radians();
     let field_ned = [
         error("field_magnitude") * dip.cos(),
@@ -196,10 +197,10 @@ fn telemark(args: &[&str]) {
 
 /// Simulates a recording whose motion turns at these amplitudes, estimates and scores it, and
 /// checks the errors, the attitude and the report.
-fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3]) {
+fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64) {
     let dir = tempfile::tempdir().expect("temp dir");
     let recording = dir.path().join("synthetic.csv");
-    write_recording(&recording, amplitude);
+    write_recording(&recording, amplitude, quiet);
     let out = dir.path().join("est");
     let (rec, est) = (
         recording.to_str().expect("utf-8"),
@@ -266,7 +267,15 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3]) {
 
 #[test]
 fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9]);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0);
+}
+
+/// A sensor ten times quieter than BROAD's: the variance of the quaternion's norm, pinned by
+/// precise readings and contracted by the dynamics, falls to the rounding of the covariance's
+/// products within seconds, which once made the smoother fail at the initial guess.
+#[test]
+fn a_sensor_ten_times_quieter_gives_its_true_errors_and_attitude_within_their_sigma() {
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 10.0);
 }
 
 /// Turning about one axis with a wobble of 0.1 rad/s about the others, as a sensor on a vehicle
@@ -276,5 +285,5 @@ fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
 /// does not converge, with or without the couplings.)
 #[test]
 fn a_sensor_turning_about_one_axis_with_a_wobble_gives_its_true_errors_too() {
-    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9]);
+    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9], 1.0);
 }

@@ -473,10 +473,18 @@ pub enum EstimateError {
         unknown: usize,
         samples: usize,
     },
+    /// The message includes the smoother's; it is not also a `source`, which would make an
+    /// error chain repeat it.
     #[error("smoother failed at the initial guess: {0}")]
-    Smoother(#[from] SmootherError),
+    Smoother(SmootherError),
     #[error("optimisation could not start: {0}")]
     Optimiser(String),
+}
+
+impl From<SmootherError> for EstimateError {
+    fn from(e: SmootherError) -> Self {
+        Self::Smoother(e)
+    }
 }
 
 /// Everything an estimation needs, prepared from a recording: θ's layout, bounds and initial

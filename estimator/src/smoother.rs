@@ -30,7 +30,11 @@
 //! result. A model that is only nearly singular stays finite: the Euler-angle model at the `f64`
 //! nearest to ±90° pitch gives rates of ~1e16, which surface as
 //! [`SmootherError::NotPositiveDefinite`] at best, so callers must check the distance to a
-//! model's singularity themselves.
+//! model's singularity themselves. The one regularisation is below any variance the data
+//! determine: a predicted covariance that rounding leaves just short of positive definite (a
+//! direction whose variance has decayed to zero, such as a quaternion's norm) gets 1e-12 of its
+//! mean variance added to every state's ([`add_rounding_jitter`]); one indefinite beyond that is
+//! still an error.
 //!
 //! # Filter and smoother
 //!
@@ -1046,13 +1050,37 @@ fn forward<M: Model + ?Sized>(
         // passing a model singularity) is reported at the first sample where it occurs.
         let lp = &mut est.p_pred_chol[(k + 1) * nxx..(k + 2) * nxx];
         lp.copy_from_slice(pn);
-        linalg::cholesky(lp, nx).ok_or(SmootherError::NotPositiveDefinite {
-            what: "predicted covariance",
-            k: k + 1,
-            t: pr.t[k + 1],
-        })?;
+        if linalg::cholesky(lp, nx).is_none() {
+            add_rounding_jitter(pn, nx);
+            lp.copy_from_slice(pn);
+            linalg::cholesky(lp, nx).ok_or(SmootherError::NotPositiveDefinite {
+                what: "predicted covariance",
+                k: k + 1,
+                t: pr.t[k + 1],
+            })?;
+        }
     }
     Ok(())
+}
+
+/// Relative size of the variance [`add_rounding_jitter`] adds: far above the rounding of a
+/// covariance's products (1e-16 of its largest entry) and far below any variance the data
+/// determine.
+const ROUNDING_JITTER: f64 = 1e-12;
+
+/// Adds `ROUNDING_JITTER` times the mean variance to every state's variance of a covariance
+/// that rounding has left just short of positive definite.
+///
+/// A state direction that neither the inputs' noise reaches nor the dynamics spread can see its
+/// variance decay to zero: a quaternion's norm, contracted by its dynamics and pinned by the
+/// outputs, falls to 1e-25 against 1e-9 for the attitude within seconds, so rounding decides its
+/// sign. The jitter is treated as a constant, so the exact sensitivities stay those of the
+/// filter that adds it.
+fn add_rounding_jitter(p: &mut [f64], n: usize) {
+    let mean = (0..n).map(|i| p[i * n + i]).sum::<f64>() / n as f64;
+    for i in 0..n {
+        p[i * n + i] += ROUNDING_JITTER * mean;
+    }
 }
 
 /// RTS backward pass and smoothed outputs.

@@ -1476,3 +1476,19 @@ fn the_quaternion_model_estimates_the_same_attitude() {
     assert!(worst_diff < 0.5, "{worst_diff}");
     assert!((worst_ratio - 1.0).abs() < 0.25, "{worst_ratio}");
 }
+
+#[test]
+fn a_smoother_failure_is_told_once_in_an_error_chain() {
+    let e = EstimateError::from(crate::smoother::SmootherError::NotPositiveDefinite {
+        what: "predicted covariance",
+        k: 7,
+        t: 0.07,
+    });
+    let shown = e.to_string();
+    assert_eq!(
+        shown,
+        "smoother failed at the initial guess: predicted covariance not positive definite at \
+         sample 7 (t = 0.07 s)"
+    );
+    assert!(std::error::Error::source(&e).is_none(), "{shown} twice");
+}

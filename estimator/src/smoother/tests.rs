@@ -1018,3 +1018,59 @@ fn smoother_workspace_reuse_is_identical_and_does_not_reallocate() {
     assert_eq!(last.x_smooth, reference.x_smooth);
     assert_eq!(last.innovation_cov, reference.innovation_cov);
 }
+
+/// `P = V diag(λ) Vᵀ` for the orthonormal basis of a unit quaternion `q` and three vectors
+/// orthogonal to it, `λ` along `q` first.
+fn covariance_with_eigenvalues(lambda: [f64; 4]) -> Vec<f64> {
+    let q = [0.35, -0.63, -0.32, -0.61];
+    let norm = q.iter().map(|v: &f64| v * v).sum::<f64>().sqrt();
+    let mut basis = vec![q.map(|v| v / norm)];
+    for e in 0..4 {
+        let mut v = [0.0; 4];
+        v[e] = 1.0;
+        for b in basis.clone() {
+            let d: f64 = v.iter().zip(&b).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(&b).for_each(|(x, y)| *x -= d * y);
+        }
+        let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n > 1e-6 && basis.len() < 4 {
+            basis.push(v.map(|x| x / n));
+        }
+    }
+    let mut p = vec![0.0; 16];
+    for (b, l) in basis.iter().zip(lambda) {
+        for i in 0..4 {
+            for j in 0..4 {
+                p[i * 4 + j] += l * b[i] * b[j];
+            }
+        }
+    }
+    p
+}
+
+#[test]
+fn rounding_jitter_restores_a_covariance_rounding_left_indefinite_and_nothing_else() {
+    // A quaternion's norm direction at 1e-25 against 2e-9 for the attitude, as the smoother met
+    // it on a quiet sensor: rounding decides the sign of the smallest eigenvalue.
+    let mut p = covariance_with_eigenvalues([-1e-25, 1.7e-9, 1.7e-9, 2.9e-9]);
+    let before = p.clone();
+    assert!(
+        linalg::cholesky(&mut p.clone(), 4).is_none(),
+        "the case must fail unjittered"
+    );
+    add_rounding_jitter(&mut p, 4);
+    assert!(linalg::cholesky(&mut p.clone(), 4).is_some());
+    let mean = (0..4).map(|i| before[i * 5]).sum::<f64>() / 4.0;
+    for (i, (a, b)) in p.iter().zip(&before).enumerate() {
+        let added = if i % 5 == 0 {
+            ROUNDING_JITTER * mean
+        } else {
+            0.0
+        };
+        assert!((a - b - added).abs() <= 1e-15 * mean, "entry {i}");
+    }
+    // A covariance that is indefinite beyond rounding stays so.
+    let mut wrong = covariance_with_eigenvalues([-1e-15, 1.7e-9, 1.7e-9, 2.9e-9]);
+    add_rounding_jitter(&mut wrong, 4);
+    assert!(linalg::cholesky(&mut wrong, 4).is_none());
+}
