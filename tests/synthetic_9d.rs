@@ -4,7 +4,8 @@
 //! rests again, with gyro biases and scale factors, and a magnetometer with biases, a soft-iron
 //! matrix and a delay behind the gyro. `imu_9d` describes such a sensor exactly, so its estimates must find the errors within their
 //! Cramér-Rao σ and the attitude within its reported σ; the report gives the initial attitude's
-//! σ as heading, inclination and total, and its captions name only what it shows.
+//! σ as heading, inclination and total, and its captions name only what it shows. The same holds
+//! for a sensor ten times quieter, a recording that starts in motion and one without a rest.
 
 use std::f64::consts::PI;
 use std::fmt::Write as _;
@@ -106,9 +107,13 @@ fn error(name: &str) -> f64 {
         .expect("a true error")
 }
 
+/// The whole recording: rest, motion, rest.
+const WHOLE: (f64, f64) = (0.0, f64::INFINITY);
+
 /// Writes the recording in BROAD's columns, the truth in its ENU convention; `quiet` divides
-/// the sensors' white noise (0.004 rad/s, 0.03 m/s², 0.3 µT at 1).
-fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64) {
+/// the sensors' white noise (0.004 rad/s, 0.03 m/s², 0.3 µT at 1), and only the samples within
+/// `span` (s) are written.
+fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64, span: (f64, f64)) {
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
     let mut rng = StdRng::seed_from_u64(24);
@@ -174,6 +179,9 @@ fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64) {
             std::array::from_fn(|i| soft[i] + mag_bias[i] + mag_noise.sample(&mut rng));
         let truth = quat_mul(to_enu, q);
         let moving = (REST_S..=REST_S + MOTION_S).contains(&t);
+        if t < span.0 || t > span.1 {
+            continue;
+        }
         write!(csv, "{t}").expect("write");
         for v in gyro.iter().chain(&acc).chain(&mag).chain(&truth) {
             write!(csv, ",{v}").expect("write");
@@ -197,10 +205,10 @@ fn telemark(args: &[&str]) {
 
 /// Simulates a recording whose motion turns at these amplitudes, estimates and scores it, and
 /// checks the errors, the attitude and the report.
-fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64) {
+fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64, span: (f64, f64)) {
     let dir = tempfile::tempdir().expect("temp dir");
     let recording = dir.path().join("synthetic.csv");
-    write_recording(&recording, amplitude, quiet);
+    write_recording(&recording, amplitude, quiet, span);
     let out = dir.path().join("est");
     let (rec, est) = (
         recording.to_str().expect("utf-8"),
@@ -261,13 +269,38 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64) {
     }
     assert!(!svg.contains(">\nno parameters\n</text>"));
     // A recording without a hill has neither pseudo attitude measurements nor phases.
-    assert!(svg.contains("(a) Euler angles: estimate ± 1σ, static windows"));
+    assert!(svg.contains("(a) Euler angles: estimate ± 1σ"));
+    let rests = span.0 < REST_S || span.1 > REST_S + MOTION_S;
+    assert_eq!(
+        svg.contains("(a) Euler angles: estimate ± 1σ, static windows"),
+        rests,
+        "the caption names the rests exactly where there are some"
+    );
     assert!(!svg.contains("pseudo measurement"), "a legend for nothing");
 }
 
 #[test]
 fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0, WHOLE);
+}
+
+/// Recorded from 2 s into the motion: the attitude at the final rest is carried back to the
+/// first sample by the gyro (without it the quaternion started at zero, and the estimate could
+/// not start).
+#[test]
+fn a_recording_that_starts_in_motion_gives_its_true_errors_and_attitude_too() {
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0, (REST_S + 2.0, f64::INFINITY));
+}
+
+/// No rest at all: the gyro biases start at zero, the attitude from the first half second of
+/// readings as if the sensor were still.
+#[test]
+fn a_recording_without_a_rest_gives_its_true_errors_and_attitude_too() {
+    errors_and_attitude_within_their_sigma(
+        [1.6, 1.3, 1.9],
+        1.0,
+        (REST_S + 2.0, REST_S + MOTION_S - 2.0),
+    );
 }
 
 /// A sensor ten times quieter than BROAD's: the variance of the quaternion's norm, pinned by
@@ -275,7 +308,7 @@ fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
 /// products within seconds, which once made the smoother fail at the initial guess.
 #[test]
 fn a_sensor_ten_times_quieter_gives_its_true_errors_and_attitude_within_their_sigma() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 10.0);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 10.0, WHOLE);
 }
 
 /// Turning about one axis with a wobble of 0.1 rad/s about the others, as a sensor on a vehicle
@@ -285,5 +318,5 @@ fn a_sensor_ten_times_quieter_gives_its_true_errors_and_attitude_within_their_si
 /// does not converge, with or without the couplings.)
 #[test]
 fn a_sensor_turning_about_one_axis_with_a_wobble_gives_its_true_errors_too() {
-    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9], 1.0);
+    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9], 1.0, WHOLE);
 }

@@ -4,7 +4,8 @@
 //!
 //! There is no jump, so no pseudo attitude: the rest windows come from the generic detector
 //! (`telemark_estimator::rest`), which also gives the gyro-bias guess and the initial state
-//! (the attitude gravity and the field give at the first sample, which must lie in a rest);
+//! (the attitude gravity and the field give at the first rest, carried back to the first sample
+//! by the gyro if the recording starts in motion);
 //! every other sample is of the noise class `motion`. Outputs, each written atomically:
 //! - `attitude.csv` as for a jump (the reference frame is NED instead of the hill frame);
 //! - `orientation_std.csv`: per sample the achievable σ of the rotation's heading (about the
@@ -158,14 +159,8 @@ pub fn estimate_orientation_of(
     let input = channels(&rec, true);
     let angles = check_model(model, &input, recording)?;
     let rest = rest_windows(&rec.time, &rec.gyro, &rec.acc, &RestSettings::default());
+    // Without a rest the estimator says what its guesses start from instead.
     let mut warnings = Vec::new();
-    if rest.is_empty() {
-        warnings.push(
-            "no rest window found (the sensor never lies still for 1 s): the gyro biases start \
-             at 0 and the initial attitude at the definition's values"
-                .to_owned(),
-        );
-    }
     let mut settings = Settings {
         mode: opts.cost,
         sensitivities: opts.sensitivities,

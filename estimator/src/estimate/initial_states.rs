@@ -154,6 +154,100 @@ pub(super) fn states_at_rest<M: Model + ?Sized>(
     Some(x)
 }
 
+/// `rest`, the state at the last of `time`'s samples, carried back to the first by the model's
+/// own kinematics driven by the recorded `inputs` (row-major, `nu` per sample), or `None` if the
+/// model has no angle outputs or its integration leaves the finite numbers.
+///
+/// A body-rate model turns any start by the same body-fixed rotation `ΔR` over an interval:
+/// `R(t) = R(t0) ΔR(t)`. So the model is integrated forward (where a quaternion's norm
+/// correction is stable; backward it is not) from the identity to find `ΔR`, and the start is
+/// `R(t0) = R(t) ΔRᵀ`, turned into states as in [`states_with_outputs`]. `p_turn` are the
+/// parameters for that turn, without input biases; `p` those of the motion, with them.
+pub(super) fn carried_back<M: Model + ?Sized>(
+    model: &M,
+    rest: &[f64],
+    (time, inputs): (&[f64], &[f64]),
+    (p, p_turn): (&[f64], &[f64]),
+    c: &[f64],
+) -> Option<Vec<f64>> {
+    let angle = |name: &str| model.outputs().iter().position(|o| o.name == name);
+    let angles = [angle("roll")?, angle("pitch")?, angle("yaw")?];
+    let targets: Vec<(usize, f64)> = angles.iter().map(|&i| (i, 0.0)).collect();
+    let identity = identity_state(model, &targets, p_turn, c)?;
+    let (nx, nu) = (model.nx(), model.nu());
+    let mut x = identity.clone();
+    let (mut k1, mut k2, mut k3, mut k4) =
+        (vec![0.0; nx], vec![0.0; nx], vec![0.0; nx], vec![0.0; nx]);
+    let (mut xs, mut us) = (vec![0.0; nx], vec![0.0; nu]);
+    for k in 0..time.len().saturating_sub(1) {
+        let (u0, u1) = (
+            &inputs[k * nu..(k + 1) * nu],
+            &inputs[(k + 1) * nu..(k + 2) * nu],
+        );
+        let h = time[k + 1] - time[k];
+        let mut stage = |a: f64, from: Option<&[f64]>, out: &mut [f64]| {
+            for i in 0..nx {
+                xs[i] = x[i] + from.map_or(0.0, |d| a * h * d[i]);
+            }
+            for j in 0..nu {
+                us[j] = u0[j] + a * (u1[j] - u0[j]);
+            }
+            model.f(
+                &Point {
+                    x: &xs,
+                    u: &us,
+                    p,
+                    c,
+                },
+                out,
+            );
+        };
+        stage(0.0, None, &mut k1);
+        stage(0.5, Some(&k1), &mut k2);
+        stage(0.5, Some(&k2), &mut k3);
+        stage(1.0, Some(&k3), &mut k4);
+        for i in 0..nx {
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        if !x.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+    }
+    let mut g = vec![0.0; model.ny()];
+    let mut rotation_of = |state: &[f64]| {
+        model.g(
+            &Point {
+                x: state,
+                u: &vec![0.0; nu],
+                p,
+                c,
+            },
+            &mut g,
+        );
+        body_to_reference(angles.map(|i| g[i]))
+    };
+    let (turn, at_rest) = (rotation_of(&x), rotation_of(rest));
+    let start = at_rest * turn.transpose();
+    turned(model, &identity, euler_of(&start), p_turn, c)
+}
+
+/// The body-to-reference rotation of z-y-x Euler angles `[roll, pitch, yaw]`.
+fn body_to_reference([roll, pitch, yaw]: [f64; 3]) -> nalgebra::Matrix3<f64> {
+    let rz = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), yaw);
+    let ry = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), pitch);
+    let rx = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::x_axis(), roll);
+    (rz * ry * rx).into_inner()
+}
+
+/// The z-y-x Euler angles `[roll, pitch, yaw]` of a body-to-reference rotation.
+fn euler_of(r: &nalgebra::Matrix3<f64>) -> [f64; 3] {
+    [
+        r[(2, 1)].atan2(r[(2, 2)]),
+        (-r[(2, 0)]).clamp(-1.0, 1.0).asin(),
+        r[(1, 0)].atan2(r[(0, 0)]),
+    ]
+}
+
 /// The inputs that are the body rates about x, y and z.
 fn body_rate_inputs<M: Model + ?Sized>(model: &M) -> Option<[usize; 3]> {
     let find = |suffix: &str| {
@@ -317,6 +411,64 @@ mod tests {
         for &(i, a) in &targets {
             assert!(wrap_angle(h[i] - a).abs() < 1e-3, "{} vs {a}", h[i]);
         }
+    }
+
+    /// The outputs `roll`, `pitch`, `yaw` of state `x`.
+    fn angles_of(m: &dyn Model, x: &[f64], p: &[f64], c: &[f64]) -> [f64; 3] {
+        let mut g = vec![0.0; m.ny()];
+        let u = vec![0.0; m.nu()];
+        m.g(&Point { x, u: &u, p, c }, &mut g);
+        ["roll", "pitch", "yaw"].map(|n| g[m.outputs().iter().position(|o| o.name == n).unwrap()])
+    }
+
+    #[test]
+    fn the_attitude_at_a_later_rest_is_carried_back_to_the_start() {
+        // Independent reference: a constant body rate ω for T turns the start R0 into
+        // R0 exp([ω]× T) (Rodrigues); the gyro reads ω plus a bias the model subtracts.
+        let m = telemark_models::by_name("imu_9d").expect("compiled in");
+        let c: Vec<f64> = m.constants().iter().map(|c| c.default).collect();
+        let mut p: Vec<f64> = m.parameters().iter().map(|p| p.initial).collect();
+        let p_turn = p.clone();
+        let (w, bias) = ([0.5, -0.8, 1.1], [0.01, -0.02, 0.005]);
+        for (axis, b) in ["x", "y", "z"].iter().zip(bias) {
+            let name = format!("gyro_bias_{axis}");
+            p[m.parameters().iter().position(|q| q.name == name).unwrap()] = b;
+        }
+        let (rate, seconds) = (100.0, 3.0);
+        let time: Vec<f64> = (0..=(rate * seconds) as usize)
+            .map(|k| k as f64 / rate)
+            .collect();
+        let inputs: Vec<f64> = time
+            .iter()
+            .flat_map(|_| (0..3).map(|i| w[i] + bias[i]))
+            .collect();
+        let start = [0.4, -0.3, 2.0];
+        let turn = nalgebra::Rotation3::new(nalgebra::Vector3::from(w) * seconds);
+        let end = body_to_reference(start) * turn.into_inner();
+        let targets: Vec<(usize, f64)> = ["roll", "pitch", "yaw"]
+            .iter()
+            .zip(euler_of(&end))
+            .map(|(n, a)| (m.outputs().iter().position(|o| o.name == *n).unwrap(), a))
+            .collect();
+        let rest = states_with_outputs(m, &targets, &p_turn, &c).expect("the end state");
+        let back =
+            carried_back(m, &rest, (&time, &inputs), (&p, &p_turn), &c).expect("carried back");
+        let found = angles_of(m, &back, &p, &c);
+        for (a, b) in found.iter().zip(start) {
+            assert!(
+                wrap_angle(a - b).abs() < 1e-6,
+                "{found:?} against {start:?}"
+            );
+        }
+        // Without the bias the model would subtract, the start would be off by |b| T ≈ 4°.
+        let unbiased =
+            carried_back(m, &rest, (&time, &inputs), (&p_turn, &p_turn), &c).expect("carried back");
+        let off = angles_of(m, &unbiased, &p, &c);
+        assert!(
+            off.iter()
+                .zip(start)
+                .any(|(a, b)| wrap_angle(a - b).abs() > 0.02)
+        );
     }
 
     #[test]

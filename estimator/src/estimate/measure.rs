@@ -4,7 +4,7 @@ use telemark_models::{Model, Observed, Point};
 
 use super::bridge::{BridgedRun, UnknownKind, bridge};
 use super::calibration::{ellipsoid_guess, find_vector_sensor};
-use super::initial_states::{states_at_rest, states_with_outputs};
+use super::initial_states::{carried_back, states_at_rest, states_with_outputs};
 use super::noise::{self, NoiseData, NoiseMode, PSEUDO, classify};
 use super::{
     CostMode, EstimateError, HillGeometry, Phases, Recording, Settings, Setup, state_bounds,
@@ -217,31 +217,78 @@ fn check_phases(phases: &Phases) -> Result<(), EstimateError> {
     Ok(())
 }
 
+/// Seconds of readings that stand in for a rest when a recording has none.
+const FIRST_READINGS_S: f64 = 0.5;
+
 /// Without a pseudo attitude at the first sample, the initial states from the measured outputs'
-/// means over the rest window the recording starts in (each residual in units of its spread
-/// there), or why not.
+/// means over a rest window (each residual in units of its spread there): the one the recording
+/// starts in, or else the first, whose attitude the model's kinematics carry back to the first
+/// sample, or else, in a recording without a rest, the first [`FIRST_READINGS_S`] of readings as
+/// if the sensor were still. A warning if the states could not be found or are only that
+/// approximate.
 fn initial_states_at_rest<M: Model + ?Sized>(
     model: &M,
-    recording: &Recording,
+    (recording, inputs, measurements): (&Recording, &[f64], &Measurements),
     phases: &Phases,
-    measurements: &Measurements,
-    constants: &[f64],
+    (constants, biases): (&[f64], &[Option<usize>]),
     theta: &mut Theta,
-) -> Result<(), String> {
+) -> Option<String> {
     let nx = model.nx();
     let t0 = recording.time[0];
-    let Some(&(a, b)) = phases
+    let starting = phases
         .static_windows
         .iter()
-        .find(|&&(a, b)| a <= t0 + 1e-9 && b > t0)
-    else {
-        return Err(
-            "the recording starts neither in the in-run nor at rest: the initial states start at \
-             the definition's values"
+        .find(|&&(a, b)| a <= t0 + 1e-9 && b > t0);
+    let (window, note) = match (starting, phases.static_windows.first()) {
+        (Some(&w), _) | (None, Some(&w)) => (w, None),
+        (None, None) => (
+            (t0, t0 + FIRST_READINGS_S),
+            Some(format!(
+                "the recording has no rest: the initial attitude is the one its first \
+                 {FIRST_READINGS_S} s of readings give as if the sensor were still"
+            )),
+        ),
+    };
+    let (mean, scale) = means_and_spreads(recording, measurements, window, model.ny());
+    let (x0, p) = theta.guess.split_at_mut(nx);
+    let Some(mut x) = states_at_rest(model, &mean, &scale, p, constants) else {
+        return Some(
+            "no state matches the readings at rest: the initial states start at the \
+             definition's values"
                 .into(),
         );
     };
-    let ny = model.ny();
+    if window.0 > t0 + 1e-9 {
+        let samples = recording.time.partition_point(|&t| t < window.0) + 1;
+        let mut p_turn = p.to_vec();
+        for &j in biases.iter().flatten() {
+            p_turn[j] = 0.0;
+        }
+        let nu = model.nu();
+        let span = (&recording.time[..samples], &inputs[..samples * nu]);
+        match carried_back(model, &x, span, (p, &p_turn), constants) {
+            Some(back) => x = back,
+            None => {
+                return Some(format!(
+                    "the attitude at the first rest ({:.1} s) could not be carried back to the \
+                     recording's start: the initial states start at the definition's values",
+                    window.0
+                ));
+            }
+        }
+    }
+    x0.copy_from_slice(&x);
+    note
+}
+
+/// Per output, the mean and spread (at least 1e-6 of the mean) of its readings in `window`,
+/// the mean `None` with fewer than two readings.
+fn means_and_spreads(
+    recording: &Recording,
+    measurements: &Measurements,
+    (a, b): (f64, f64),
+    ny: usize,
+) -> (Vec<Option<f64>>, Vec<f64>) {
     let (mut sum, mut sum2, mut count) = (vec![0.0; ny], vec![0.0; ny], vec![0usize; ny]);
     for (k, &t) in recording.time.iter().enumerate() {
         if t < a || t > b {
@@ -258,21 +305,14 @@ fn initial_states_at_rest<M: Model + ?Sized>(
     let mean: Vec<Option<f64>> = (0..ny)
         .map(|i| (count[i] >= 2).then(|| sum[i] / count[i] as f64))
         .collect();
-    let scale: Vec<f64> = (0..ny)
+    let scale = (0..ny)
         .map(|i| {
             let m = mean[i].unwrap_or(0.0);
             let var = (sum2[i] / count[i].max(1) as f64 - m * m).max(0.0);
             var.sqrt().max(1e-6 * m.abs()).max(1e-12)
         })
         .collect();
-    let (x0, p) = theta.guess.split_at_mut(nx);
-    let x = states_at_rest(model, &mean, &scale, p, constants).ok_or_else(|| {
-        "no state matches the readings at rest: the initial states start at the definition's \
-         values"
-            .to_owned()
-    })?;
-    x0.copy_from_slice(&x);
-    Ok(())
+    (mean, scale)
 }
 
 /// θ's names, units, bounds and initial guess, in the making.
@@ -400,15 +440,12 @@ fn states_and_parameters<M: Model + ?Sized>(
     }
     // Without a jump, from the readings at rest (with the calibration guesses).
     if !phases.has_jump() {
-        initial_states_at_rest(
-            model,
-            recording,
-            phases,
-            measurements,
-            constants,
-            &mut theta,
-        )
-        .unwrap_or_else(|why| warnings.push(why));
+        let read = (recording, inputs, measurements);
+        if let Some(why) =
+            initial_states_at_rest(model, read, phases, (constants, &biases), &mut theta)
+        {
+            warnings.push(why);
+        }
     }
     theta
 }
