@@ -107,13 +107,31 @@ fn error(name: &str) -> f64 {
         .expect("a true error")
 }
 
-/// The whole recording: rest, motion, rest.
-const WHOLE: (f64, f64) = (0.0, f64::INFINITY);
+/// What is done to the recording of a sensor `imu_9d` describes.
+#[derive(Clone, Copy)]
+struct Variant {
+    /// Divides the sensors' white noise (0.004 rad/s, 0.03 m/s², 0.3 µT at 1).
+    quiet: f64,
+    /// Only the samples within it (s) are written.
+    span: (f64, f64),
+    /// A field added to the magnetometer's readings in the first rest, µT in the sensor frame.
+    first_rest_field: [f64; 3],
+}
 
-/// Writes the recording in BROAD's columns, the truth in its ENU convention; `quiet` divides
-/// the sensors' white noise (0.004 rad/s, 0.03 m/s², 0.3 µT at 1), and only the samples within
-/// `span` (s) are written.
-fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64, span: (f64, f64)) {
+/// The whole recording (rest, motion, rest) of a sensor with BROAD's noise.
+const PLAIN: Variant = Variant {
+    quiet: 1.0,
+    span: (0.0, f64::INFINITY),
+    first_rest_field: [0.0; 3],
+};
+
+/// Writes the recording in BROAD's columns, the truth in its ENU convention.
+fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
+    let Variant {
+        quiet,
+        span,
+        first_rest_field,
+    } = variant;
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
     let mut rng = StdRng::seed_from_u64(24);
@@ -175,8 +193,14 @@ fn write_recording(path: &Path, amplitude: [f64; 3], quiet: f64, span: (f64, f64
             cxy * b[0] + (1.0 + sy) * b[1] + cyz * b[2],
             cxz * b[0] + cyz * b[1] + (1.0 + sz) * b[2],
         ];
-        let mag: [f64; 3] =
-            std::array::from_fn(|i| soft[i] + mag_bias[i] + mag_noise.sample(&mut rng));
+        let disturbance = if t < REST_S {
+            first_rest_field
+        } else {
+            [0.0; 3]
+        };
+        let mag: [f64; 3] = std::array::from_fn(|i| {
+            soft[i] + mag_bias[i] + disturbance[i] + mag_noise.sample(&mut rng)
+        });
         let truth = quat_mul(to_enu, q);
         let moving = (REST_S..=REST_S + MOTION_S).contains(&t);
         if t < span.0 || t > span.1 {
@@ -205,10 +229,10 @@ fn telemark(args: &[&str]) {
 
 /// Simulates a recording whose motion turns at these amplitudes, estimates and scores it, and
 /// checks the errors, the attitude and the report.
-fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64, span: (f64, f64)) {
+fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], variant: Variant) {
     let dir = tempfile::tempdir().expect("temp dir");
     let recording = dir.path().join("synthetic.csv");
-    write_recording(&recording, amplitude, quiet, span);
+    write_recording(&recording, amplitude, variant);
     let out = dir.path().join("est");
     let (rec, est) = (
         recording.to_str().expect("utf-8"),
@@ -221,6 +245,25 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64, span:
         serde_json::from_str(&std::fs::read_to_string(out.join(name)).expect(name)).expect(name)
     };
     let params = read("params.json");
+    assert_eq!(params["converged"], true, "not converged");
+    // A disturbed first rest is left out whole, and nothing else is.
+    let disturbed: Vec<(f64, f64)> = params["magnetic_disturbances"]
+        .as_array()
+        .expect("a list")
+        .iter()
+        .map(|d| {
+            (
+                d["from_s"].as_f64().expect("s"),
+                d["to_s"].as_f64().expect("s"),
+            )
+        })
+        .collect();
+    if variant.first_rest_field != [0.0; 3] {
+        assert!(
+            disturbed.len() == 1 && disturbed[0].0 < 0.5 && disturbed[0].1 > REST_S - 0.5,
+            "{disturbed:?}"
+        );
+    }
     let entry = |name: &str| {
         params["parameters"]
             .as_array()
@@ -270,7 +313,7 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64, span:
     assert!(!svg.contains(">\nno parameters\n</text>"));
     // A recording without a hill has neither pseudo attitude measurements nor phases.
     assert!(svg.contains("(a) Euler angles: estimate ± 1σ"));
-    let rests = span.0 < REST_S || span.1 > REST_S + MOTION_S;
+    let rests = variant.span.0 < REST_S || variant.span.1 > REST_S + MOTION_S;
     assert_eq!(
         svg.contains("(a) Euler angles: estimate ± 1σ, static windows"),
         rests,
@@ -281,7 +324,7 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], quiet: f64, span:
 
 #[test]
 fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0, WHOLE);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], PLAIN);
 }
 
 /// Recorded from 2 s into the motion: the attitude at the final rest is carried back to the
@@ -289,18 +332,16 @@ fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
 /// not start).
 #[test]
 fn a_recording_that_starts_in_motion_gives_its_true_errors_and_attitude_too() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 1.0, (REST_S + 2.0, f64::INFINITY));
+    let span = (REST_S + 2.0, f64::INFINITY);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], Variant { span, ..PLAIN });
 }
 
 /// No rest at all: the gyro biases start at zero, the attitude from the first half second of
 /// readings as if the sensor were still.
 #[test]
 fn a_recording_without_a_rest_gives_its_true_errors_and_attitude_too() {
-    errors_and_attitude_within_their_sigma(
-        [1.6, 1.3, 1.9],
-        1.0,
-        (REST_S + 2.0, REST_S + MOTION_S - 2.0),
-    );
+    let span = (REST_S + 2.0, REST_S + MOTION_S - 2.0);
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], Variant { span, ..PLAIN });
 }
 
 /// A sensor ten times quieter than BROAD's: the variance of the quaternion's norm, pinned by
@@ -308,7 +349,8 @@ fn a_recording_without_a_rest_gives_its_true_errors_and_attitude_too() {
 /// products within seconds, which once made the smoother fail at the initial guess.
 #[test]
 fn a_sensor_ten_times_quieter_gives_its_true_errors_and_attitude_within_their_sigma() {
-    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], 10.0, WHOLE);
+    let quiet = 10.0;
+    errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], Variant { quiet, ..PLAIN });
 }
 
 /// Turning about one axis with a wobble of 0.1 rad/s about the others, as a sensor on a vehicle
@@ -318,5 +360,20 @@ fn a_sensor_ten_times_quieter_gives_its_true_errors_and_attitude_within_their_si
 /// does not converge, with or without the couplings.)
 #[test]
 fn a_sensor_turning_about_one_axis_with_a_wobble_gives_its_true_errors_too() {
-    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9], 1.0, WHOLE);
+    errors_and_attitude_within_their_sigma([0.1, 0.1, 1.9], PLAIN);
+}
+
+/// Put down on a steel table first: a steady 11.5 µT added to the field in the first rest,
+/// which the rest of the recording contradicts (12° of heading error, not converged, before
+/// stop 26). A further start leaves that rest's readings out, and the gating keeps them out.
+#[test]
+fn a_sensor_first_put_down_where_the_field_is_disturbed_gives_its_true_errors_too() {
+    let first_rest_field = [8.0, -5.0, 6.0];
+    errors_and_attitude_within_their_sigma(
+        [1.6, 1.3, 1.9],
+        Variant {
+            first_rest_field,
+            ..PLAIN
+        },
+    );
 }

@@ -758,18 +758,25 @@ pub fn run<M: Model + ?Sized>(
     settings: &Settings,
 ) -> Result<MlEstimate, EstimateError> {
     let settings = &fit::fit_settings(setup, settings);
+    let none = vec![false; setup.time.len()];
     let first = fit::robust_fit(
         model,
         setup,
-        &setup.theta0,
+        (&setup.theta0, &none),
         settings,
         "the initial guess".to_owned(),
     )?;
     let mut tried = vec![first];
     let mut notes = Vec::new();
     if tried[0].unexplained.is_some() {
-        for (label, start) in restart::starts(model, setup, &mut notes) {
-            match fit::robust_fit(model, setup, &start, settings, label.clone()) {
+        let mut starts: Vec<(String, Vec<f64>, Vec<bool>)> =
+            restart::starts(model, setup, &mut notes)
+                .into_iter()
+                .map(|(label, start)| (label, start, none.clone()))
+                .collect();
+        starts.extend(restart::without_each_rest(setup, &tried[0].fit.theta));
+        for (label, start, excluded) in starts {
+            match fit::robust_fit(model, setup, (&start, &excluded), settings, label.clone()) {
                 Ok(c) => {
                     let done = c.unexplained.is_none();
                     tried.push(c);

@@ -104,25 +104,39 @@ fn chain(mut earlier: lm::Fit, mut later: lm::Fit, width: usize) -> lm::Fit {
 /// by inflating the gyro's noise (0.55 rad/s instead of 0.05 under a 33 µT anomaly on the
 /// in-run), which hides it from the innovations, while with the white noise of the readings
 /// it cannot. The iteration and evaluation limits hold for the two stages together, and for
-/// each refit after a round of gating on its own.
+/// each refit after a round of gating on its own. `excluded` are samples whose sensor readings
+/// are left out from the start, as if a round of gating had flagged them (which the rounds may
+/// undo).
 pub(super) fn robust_fit<M: Model + ?Sized>(
     model: &M,
     setup: &Setup,
-    start: &[f64],
+    (start, excluded): (&[f64], &[bool]),
     settings: &Settings,
     label: String,
 ) -> Result<Candidate, EstimateError> {
     let sensors = sensor_outputs(model);
-    let n = setup.time.len();
-    let none = vec![false; n];
-    let gated_second;
+    let seeded = excluded.contains(&true);
+    let (gated_first, gated_second);
     let (fit, flags, last) = if setup.noise.parameters.is_empty() {
-        let (fit, obj) = minimize(model, setup, start, settings)?;
-        gate(model, setup, fit, none, Some(obj), settings)?
+        let first_setup = if seeded {
+            gated_first = setup.without_readings(excluded, sensors);
+            &gated_first
+        } else {
+            setup
+        };
+        let (fit, obj) = minimize(model, first_setup, start, settings)?;
+        gate(model, setup, fit, excluded.to_vec(), Some(obj), settings)?
     } else {
         let fixed = setup.with_noise_fixed_at(start);
-        let (first, obj) = minimize(model, &fixed, &fixed.theta0, settings)?;
-        let (first, flags, obj) = gate(model, &fixed, first, none, Some(obj), settings)?;
+        let first_setup = if seeded {
+            gated_first = fixed.without_readings(excluded, sensors);
+            &gated_first
+        } else {
+            &fixed
+        };
+        let (first, obj) = minimize(model, first_setup, &fixed.theta0, settings)?;
+        let (first, flags, obj) =
+            gate(model, &fixed, first, excluded.to_vec(), Some(obj), settings)?;
         let mut start = start.to_vec();
         start[..first.theta.len()].copy_from_slice(&first.theta);
         // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;

@@ -13,7 +13,10 @@
 //!    ([`super::calibration`]);
 //! 2. its biases from the sphere of the field's known magnitude through the readings, scale
 //!    factors zero;
-//! 3. the definition's values (zeros), if the initial guess was not already them.
+//! 3. the definition's values (zeros), if the initial guess was not already them;
+//! 4. in a recording with more than one rest, the first fit's estimate with one rest's sensor
+//!    readings left out, for each rest in turn ([`without_each_rest`]): a sensor put down
+//!    where the field is disturbed.
 
 use telemark_models::Model;
 
@@ -21,6 +24,7 @@ use super::calibration::{dead_reckoned_guess, find_vector_sensor, sphere_guess};
 use super::fit::Candidate;
 use super::objective::MlObjective;
 use super::{EstimateError, Settings, Setup};
+use crate::phases::NoiseClass;
 
 /// The further starts, labelled in words; a start that cannot be made gets a note instead.
 pub(super) fn starts<M: Model + ?Sized>(
@@ -77,6 +81,51 @@ pub(super) fn starts<M: Model + ?Sized>(
         out.push(("the magnetometer's definition values".to_owned(), zeros));
     }
     out
+}
+
+/// Further starts for a recording with more than one rest, one per rest: the estimate `fitted`
+/// (its noise back at the initial guess) with that rest's sensor readings left out, as if the
+/// gating had flagged them, each with its label.
+///
+/// A sensor put down where the field is disturbed (on a steel table, by a laptop) reads a
+/// steady field there that the rest of the recording contradicts, so the innovation gating
+/// cannot find it: the fit turns the initial attitude and the calibration to explain it, and
+/// the innovations stay small where they are disturbed and grow where they are not. Left out,
+/// the rest's readings lie far outside their predicted distribution, and the gating keeps them
+/// out; a rest that was not disturbed is let back in by the gating's first round.
+pub(super) fn without_each_rest(
+    setup: &Setup,
+    fitted: &[f64],
+) -> Vec<(String, Vec<f64>, Vec<bool>)> {
+    let classes = &setup.noise.class_of;
+    let mut rests: Vec<(usize, usize)> = Vec::new();
+    for (k, c) in classes.iter().enumerate() {
+        if *c != NoiseClass::Still {
+            continue;
+        }
+        match rests.last_mut() {
+            Some(last) if last.1 + 1 == k => last.1 = k,
+            _ => rests.push((k, k)),
+        }
+    }
+    if rests.len() < 2 {
+        return Vec::new();
+    }
+    let mut start = fitted.to_vec();
+    let noise = setup.noise.first..setup.noise.first + setup.noise.parameters.len();
+    start[noise.clone()].copy_from_slice(&setup.theta0[noise]);
+    rests
+        .into_iter()
+        .map(|(first, last)| {
+            let mut excluded = vec![false; classes.len()];
+            excluded[first..=last].fill(true);
+            let label = format!(
+                "the first fit's estimate, the readings of the rest at {:.1}-{:.1} s left out",
+                setup.time[first], setup.time[last]
+            );
+            (label, start.clone(), excluded)
+        })
+        .collect()
 }
 
 /// The candidate to keep: the last if it explains the data (the starts stop at the first that
