@@ -21,7 +21,9 @@ use crate::formats::output::{
 };
 use crate::formats::phases::{Phases, parse_phases};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{Recording, Units, check_mag_norm, parse_recording_with_gaps};
+use crate::formats::recording::{
+    Recording, Units, check_gyro_range, check_mag_norm, parse_recording_with_gaps,
+};
 use crate::formats::shown;
 
 mod params;
@@ -494,6 +496,7 @@ fn estimate_jump(
     // Per jump, so that a magnetic disturbance during one jump of a session fails only that one.
     let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
     check_mag_norm(rec, opts.units.mag, norm)?;
+    check_gyro_range(rec, opts.units.gyro)?;
 
     let input = channels(rec);
     let angles = super::orientation::check_model(model, &input, recording)?;

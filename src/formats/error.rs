@@ -157,6 +157,34 @@ pub enum FormatError {
         minimum: usize,
     },
 
+    /// The gyro reads faster than any gyro can: a unit mistake.
+    #[error(
+        "{}: columns `gyro_x,gyro_y,gyro_z`: {share:.1} % of the samples turn faster than \
+         {limit:.0} rad/s (up to {largest:.0} rad/s), beyond any MEMS gyro's range{}",
+        .path.display(),
+        .hint.as_ref().map(|h| format!("; {h}")).unwrap_or_default()
+    )]
+    GyroOutOfRange {
+        path: PathBuf,
+        share: f64,
+        limit: f64,
+        largest: f64,
+        hint: Option<String>,
+    },
+
+    /// The accelerometer's typical norm is far from gravity: a unit mistake.
+    #[error(
+        "{}: columns `acc_x,acc_y,acc_z`: median norm {median:.3} m/s² is {ratio:.2}× gravity; \
+         {hint}",
+        .path.display()
+    )]
+    AccelerationMismatch {
+        path: PathBuf,
+        median: f64,
+        ratio: f64,
+        hint: String,
+    },
+
     /// The magnetometer's typical norm is far from the Earth's field: usually a unit mistake.
     #[error(
         "{}: columns `mag_x,mag_y,mag_z`: median norm {median_ut:.1} µT is {ratio:.2}× the reference field's {reference_ut:.1} µT{}",

@@ -11,7 +11,9 @@
 //! few samples. A saturated gyro is not an error: [`saturated_samples`] finds the clipped
 //! readings, which the estimator bridges like lost samples. The magnetometer's norm is checked
 //! against the reference field separately ([`check_mag_norm`]), since that needs the hill and
-//! the date.
+//! the date (without a hill, against the Earth's field anywhere), and so are rates beyond any
+//! gyro ([`check_gyro_range`]) and, where the accelerometer is read as gravity, its norm
+//! ([`check_acc_norm`]): each names the unit the values look like.
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
@@ -293,6 +295,77 @@ pub fn check_mag_norm(
         reference_ut,
         ratio,
         hint,
+    })
+}
+
+/// The Earth's field at the surface is 22-67 µT (World Magnetic Model); a recording without a
+/// site is checked against their geometric middle, which [`MAG_NORM_MAX_RATIO`] leaves
+/// 13-115 µT.
+pub const EARTH_FIELD_MIDDLE_UT: f64 = 38.4;
+
+/// No MEMS gyro reads beyond ±4000 °/s: a recording whose rates exceed this, rad/s, is in
+/// another unit.
+pub const GYRO_MAX_RATE: f64 = 70.0;
+
+/// More than this fraction of the samples beyond [`GYRO_MAX_RATE`] is a unit mistake, not a
+/// glitch.
+const GYRO_BEYOND_MAX_SHARE: f64 = 1e-3;
+
+/// Standard gravity, m/s², against which the accelerometer's median norm is checked.
+const GRAVITY: f64 = 9.80665;
+
+/// Rejects gyro readings faster than any gyro reads, naming deg/s when that explains them.
+/// `unit` is the unit the file was loaded with.
+pub fn check_gyro_range(rec: &Recording, unit: GyroUnit) -> Result<(), FormatError> {
+    let norms: Vec<f64> = rec
+        .gyro
+        .iter()
+        .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
+        .collect();
+    let beyond = norms.iter().filter(|&&w| w > GYRO_MAX_RATE).count();
+    if (beyond as f64) <= GYRO_BEYOND_MAX_SHARE * norms.len() as f64 {
+        return Ok(());
+    }
+    let largest = norms.iter().copied().fold(0.0, f64::max);
+    let degrees = GyroUnit::DegPerS.to_rad_per_s() / unit.to_rad_per_s();
+    let hint = (unit == GyroUnit::RadPerS && largest * degrees <= GYRO_MAX_RATE)
+        .then(|| "they look like deg/s given as rad/s; use --gyro-unit deg/s".to_owned());
+    Err(FormatError::GyroOutOfRange {
+        path: rec.path.clone(),
+        share: 100.0 * beyond as f64 / norms.len() as f64,
+        limit: GYRO_MAX_RATE,
+        largest,
+        hint,
+    })
+}
+
+/// Rejects an accelerometer whose median norm is not about gravity (at rest it is gravity, and
+/// in a recording's motion it stays near it), naming g or mg when that explains it.
+pub fn check_acc_norm(rec: &Recording) -> Result<(), FormatError> {
+    let mut norms: Vec<f64> = rec
+        .acc
+        .iter()
+        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+        .collect();
+    norms.sort_by(f64::total_cmp);
+    let median = norms.get(norms.len() / 2).copied().unwrap_or(0.0);
+    let ratio = median / GRAVITY;
+    if (1.0 / MAG_NORM_MAX_RATIO..=MAG_NORM_MAX_RATIO).contains(&ratio) {
+        return Ok(());
+    }
+    let near = |factor: f64| (ratio * factor).log10().abs() < MAG_NORM_MAX_RATIO.log10();
+    let hint = if near(GRAVITY) {
+        "they look like g; the columns are in m/s² (multiply by 9.80665)"
+    } else if near(GRAVITY / 1000.0) {
+        "they look like mg; the columns are in m/s² (multiply by 0.00980665)"
+    } else {
+        "check the accelerometer's unit (m/s²) and the sensor"
+    };
+    Err(FormatError::AccelerationMismatch {
+        path: rec.path.clone(),
+        median,
+        ratio,
+        hint: hint.to_owned(),
     })
 }
 
@@ -835,6 +908,83 @@ mod tests {
             msg.contains("values ~35× too large: check the magnetometer unit"),
             "{msg}"
         );
+    }
+
+    /// 1000 samples turning at `rate` rad/s about x, with `spikes` of them at 5000 rad/s, and the
+    /// accelerometer reading `acc`.
+    fn rec_turning(rate: f64, spikes: usize, acc: [f64; 3]) -> Recording {
+        let n = 1000;
+        let mut gyro = vec![[rate, 0.0, 0.0]; n];
+        for w in gyro.iter_mut().take(spikes) {
+            *w = [5000.0, 0.0, 0.0];
+        }
+        Recording {
+            path: "r.csv".into(),
+            time: (0..n).map(|i| i as f64 * 0.01).collect(),
+            gyro,
+            acc: vec![acc; n],
+            mag: vec![[20.0, 0.0, 40.0]; n],
+        }
+    }
+
+    #[test]
+    fn gyro_rates_beyond_any_gyro_name_deg_per_s() {
+        // 30 rad/s is fast (a stop turn) but possible; one glitch in a thousand is a glitch.
+        assert!(check_gyro_range(&rec_turning(30.0, 1, [0.0; 3]), GyroUnit::RadPerS).is_ok());
+        // 3 rad/s given in deg/s, read as rad/s.
+        let e = check_gyro_range(
+            &rec_turning(3f64.to_degrees(), 0, [0.0; 3]),
+            GyroUnit::RadPerS,
+        )
+        .unwrap_err();
+        assert!(matches!(e, FormatError::GyroOutOfRange { .. }));
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with(
+                "r.csv: columns `gyro_x,gyro_y,gyro_z`: 100.0 % of the samples turn \
+                             faster than 70 rad/s (up to 172 rad/s)"
+            ),
+            "{msg}"
+        );
+        assert!(msg.ends_with("use --gyro-unit deg/s"), "{msg}");
+        // Glitches in one sample in fifty: no unit explains them.
+        let msg = check_gyro_range(&rec_turning(1.0, 20, [0.0; 3]), GyroUnit::RadPerS)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("2.0 % of the samples") && !msg.contains("--gyro-unit"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn an_accelerometer_far_from_gravity_names_g_or_mg() {
+        let at = |acc: [f64; 3]| check_acc_norm(&rec_turning(0.0, 0, acc));
+        // Gravity with a tilt and a 0.3 m/s² bias: accepted.
+        assert!(at([3.0, 0.3, 9.4]).is_ok());
+        for (acc, hint) in [
+            (
+                [0.3, 0.03, 0.95],
+                "they look like g; the columns are in m/s² (multiply by 9.80665)",
+            ),
+            (
+                [300.0, 30.0, 950.0],
+                "they look like mg; the columns are in m/s²",
+            ),
+            (
+                [0.0, 0.0, 0.02],
+                "check the accelerometer's unit (m/s²) and the sensor",
+            ),
+        ] {
+            let e = at(acc).unwrap_err();
+            assert!(matches!(e, FormatError::AccelerationMismatch { .. }));
+            let msg = e.to_string();
+            assert!(
+                msg.starts_with("r.csv: columns `acc_x,acc_y,acc_z`: median norm"),
+                "{msg}"
+            );
+            assert!(msg.contains(hint), "{msg}");
+        }
     }
 
     #[test]
