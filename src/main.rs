@@ -447,6 +447,13 @@ fn clock_skew(
 
 /// Errors are printed as one line with their causes, never as a backtrace.
 fn main() -> std::process::ExitCode {
+    // Rust ignores SIGPIPE, so a closed stdout makes `println!` panic; the default action ends
+    // the process silently, as `head` expects of the tools it reads.
+    #[cfg(unix)]
+    // SAFETY: restoring a signal's default disposition at start-up, before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match run(Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

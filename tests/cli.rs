@@ -210,3 +210,27 @@ fn simulate_a_circular_arc_transition_and_detect_it() {
         "{err}"
     );
 }
+
+/// A reader that goes away (`telemark models | head -1`) ends the process as SIGPIPE does,
+/// without a panic's message and backtrace.
+#[test]
+fn a_closed_stdout_ends_the_process_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_telemark"))
+        .arg("models")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    drop(child.stdout.take());
+    let mut stderr = String::new();
+    child
+        .stderr
+        .take()
+        .expect("stderr")
+        .read_to_string(&mut stderr)
+        .expect("stderr read");
+    child.wait().expect("it ends");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
