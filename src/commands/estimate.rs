@@ -20,10 +20,9 @@ use crate::formats::output::{
     NoiseValue, PARAMETERS, Parameter, Params, StartReport, Status, write_attitude, write_params,
 };
 use crate::formats::phases::{Phases, parse_phases};
+use crate::formats::plausibility::{check_gyro_range, check_mag_axes, check_mag_norm};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{
-    Recording, Units, check_gyro_range, check_mag_norm, parse_recording_with_gaps,
-};
+use crate::formats::recording::{Recording, Units, parse_recording_with_gaps};
 use crate::formats::shown;
 
 mod params;
@@ -497,6 +496,7 @@ fn estimate_jump(
     let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
     check_mag_norm(rec, opts.units.mag, norm)?;
     check_gyro_range(rec, opts.units.gyro)?;
+    check_mag_axes(rec)?;
 
     let input = channels(rec);
     let angles = super::orientation::check_model(model, &input, recording)?;

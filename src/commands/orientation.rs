@@ -32,10 +32,10 @@ use super::estimate::{
 use crate::formats::output::{
     AttitudeRow, Parameter, Params, Status, write_atomic, write_attitude, write_params,
 };
-use crate::formats::recording::{
-    EARTH_FIELD_MIDDLE_UT, Recording, Units, check_acc_norm, check_gyro_range, check_mag_norm,
-    parse_recording_with_gaps, saturated_samples,
+use crate::formats::plausibility::{
+    EARTH_FIELD_MIDDLE_UT, check_acc_norm, check_gyro_range, check_mag_axes, check_mag_norm,
 };
+use crate::formats::recording::{Recording, Units, parse_recording_with_gaps, saturated_samples};
 use crate::report::{ReportData, Strip, write_report};
 
 /// The model of a recording without a hill unless `--model` names another.
@@ -164,6 +164,7 @@ pub fn estimate_orientation_of(
     check_mag_norm(&rec, opts.units.mag, EARTH_FIELD_MIDDLE_UT)?;
     check_gyro_range(&rec, opts.units.gyro)?;
     check_acc_norm(&rec)?;
+    check_mag_axes(&rec)?;
     let input = channels(&rec, true);
     let angles = check_model(model, &input, recording)?;
     let rest = rest_windows(&rec.time, &rec.gyro, &rec.acc, &RestSettings::default());

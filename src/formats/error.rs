@@ -157,6 +157,24 @@ pub enum FormatError {
         minimum: usize,
     },
 
+    /// The magnetometer's axes do not turn with the gyro's, another assignment of its columns
+    /// does.
+    #[error(
+        "{}: columns `mag_x,mag_y,mag_z`: the readings do not turn with the gyro's axes (an RMS \
+         misfit of {recorded_ut:.1} µT over {windows} stretches of turning) but read as {best} \
+         they do ({best_ut:.1} µT): the magnetometer is mounted in its own frame; reorder and \
+         negate its columns to the gyro's axes (or all three negated, if its frame is \
+         left-handed: the turning cannot tell a field from its opposite)",
+        .path.display()
+    )]
+    MagAxes {
+        path: PathBuf,
+        recorded_ut: f64,
+        best: String,
+        best_ut: f64,
+        windows: usize,
+    },
+
     /// The gyro reads faster than any gyro can: a unit mistake.
     #[error(
         "{}: columns `gyro_x,gyro_y,gyro_z`: {share:.1} % of the samples turn faster than \

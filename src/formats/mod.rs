@@ -6,6 +6,7 @@
 //! conditions the issue calls warnings come back as [`Warning`] data for the caller to print.
 //!
 //! - [`recording`]: one ski of one jump, CSV, units converted at load.
+//! - [`plausibility`]: what a recording's sensors read against what sensors can read.
 //! - [`hill`]: the hill's position and geometry, TOML or the built-in [`hill::CATALOGUE`].
 //! - [`phases`]: the in-run phase boundaries and static windows of a recording, TOML.
 //! - [`camp`]: a training camp manifest listing many recordings, TOML.
@@ -21,6 +22,7 @@ pub mod hill;
 pub mod noise;
 pub mod output;
 pub mod phases;
+pub mod plausibility;
 pub mod provenance;
 pub mod recording;
 mod table;
