@@ -21,13 +21,7 @@ pub fn check_mag_norm(
     unit: MagUnit,
     reference_ut: f64,
 ) -> Result<(), FormatError> {
-    let mut norms: Vec<f64> = rec
-        .mag
-        .iter()
-        .map(|m| (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt())
-        .collect();
-    norms.sort_by(f64::total_cmp);
-    let median = norms.get(norms.len() / 2).copied().unwrap_or(0.0);
+    let median = median_norm(&rec.mag);
     let ratio = median / reference_ut;
     if (1.0 / MAG_NORM_MAX_RATIO..=MAG_NORM_MAX_RATIO).contains(&ratio) {
         return Ok(());
@@ -80,14 +74,29 @@ const GYRO_BEYOND_MAX_SHARE: f64 = 1e-3;
 /// Standard gravity, m/s², against which the accelerometer's median norm is checked.
 const GRAVITY: f64 = 9.80665;
 
+/// Ratio of the accelerometer's median norm to gravity beyond which (or below its inverse) the
+/// recording is rejected: a body's acceleration and a sensor's bias stay well inside it, g and
+/// mg (×0.1, ×100) do not.
+const ACC_NORM_MAX_RATIO: f64 = 3.0;
+
+/// The norm of every sample of a three-axis sensor.
+fn norms(v: &[[f64; 3]]) -> Vec<f64> {
+    v.iter()
+        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+        .collect()
+}
+
+/// The median of [`norms`] (0 without samples).
+fn median_norm(v: &[[f64; 3]]) -> f64 {
+    let mut n = norms(v);
+    n.sort_by(f64::total_cmp);
+    n.get(n.len() / 2).copied().unwrap_or(0.0)
+}
+
 /// Rejects gyro readings faster than any gyro reads, naming deg/s when that explains them.
 /// `unit` is the unit the file was loaded with.
 pub fn check_gyro_range(rec: &Recording, unit: GyroUnit) -> Result<(), FormatError> {
-    let norms: Vec<f64> = rec
-        .gyro
-        .iter()
-        .map(|w| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt())
-        .collect();
+    let norms = norms(&rec.gyro);
     let beyond = norms.iter().filter(|&&w| w > GYRO_MAX_RATE).count();
     if (beyond as f64) <= GYRO_BEYOND_MAX_SHARE * norms.len() as f64 {
         return Ok(());
@@ -108,18 +117,12 @@ pub fn check_gyro_range(rec: &Recording, unit: GyroUnit) -> Result<(), FormatErr
 /// Rejects an accelerometer whose median norm is not about gravity (at rest it is gravity, and
 /// in a recording's motion it stays near it), naming g or mg when that explains it.
 pub fn check_acc_norm(rec: &Recording) -> Result<(), FormatError> {
-    let mut norms: Vec<f64> = rec
-        .acc
-        .iter()
-        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
-        .collect();
-    norms.sort_by(f64::total_cmp);
-    let median = norms.get(norms.len() / 2).copied().unwrap_or(0.0);
+    let median = median_norm(&rec.acc);
     let ratio = median / GRAVITY;
-    if (1.0 / MAG_NORM_MAX_RATIO..=MAG_NORM_MAX_RATIO).contains(&ratio) {
+    if (1.0 / ACC_NORM_MAX_RATIO..=ACC_NORM_MAX_RATIO).contains(&ratio) {
         return Ok(());
     }
-    let near = |factor: f64| (ratio * factor).log10().abs() < MAG_NORM_MAX_RATIO.log10();
+    let near = |factor: f64| (ratio * factor).log10().abs() < ACC_NORM_MAX_RATIO.log10();
     let hint = if near(GRAVITY) {
         "they look like g; the columns are in m/s² (multiply by 9.80665)"
     } else if near(GRAVITY / 1000.0) {
@@ -160,7 +163,7 @@ const AXES_MIN_RATIO: f64 = 3.0;
 /// is not judged.
 pub fn check_mag_axes(rec: &Recording) -> Result<(), FormatError> {
     let n = rec.time.len();
-    let mut windows: Vec<(Matrix3<f64>, Vector3<f64>, Vector3<f64>)> = Vec::new();
+    let mut windows: Vec<Turn> = Vec::new();
     let mut k = 0;
     while k + 1 < n {
         let mut turn = Rotation3::identity();
@@ -177,33 +180,36 @@ pub fn check_mag_axes(rec: &Recording) -> Result<(), FormatError> {
         }
         if turn.angle() >= AXES_MIN_TURN {
             let rt = turn.into_inner().transpose();
-            windows.push((rt, Vector3::from(rec.mag[k]), Vector3::from(rec.mag[j])));
+            windows.push(Turn {
+                rt,
+                before: Vector3::from(rec.mag[k]),
+                after: Vector3::from(rec.mag[j]),
+                of_bias: Matrix3::identity() - rt,
+            });
         }
         k = j;
     }
     if windows.len() < AXES_MIN_WINDOWS {
         return Ok(());
     }
+    // The bias's normal equations are the same for every assignment; only their right side is not.
+    let normal: Matrix3<f64> = windows
+        .iter()
+        .map(|w| w.of_bias.transpose() * w.of_bias)
+        .sum();
+    let inverse = normal.try_inverse().unwrap_or_else(Matrix3::zeros);
     let rms_of = |p: &Matrix3<f64>| -> f64 {
-        let (mut normal, mut rhs) = (Matrix3::zeros(), Vector3::zeros());
-        let residuals: Vec<(Matrix3<f64>, Vector3<f64>)> = windows
+        let misfit = |w: &Turn| p * w.after - w.rt * p * w.before;
+        let rhs: Vector3<f64> = windows
             .iter()
-            .map(|(rt, before, after)| {
-                let a = Matrix3::identity() - rt;
-                let d = p * after - rt * p * before;
-                normal += a.transpose() * a;
-                rhs += a.transpose() * d;
-                (a, d)
-            })
-            .collect();
-        let b = normal
-            .try_inverse()
-            .map_or(Vector3::zeros(), |inv| inv * rhs);
-        let sum: f64 = residuals
-            .iter()
-            .map(|(a, d)| (d - a * b).norm_squared())
+            .map(|w| w.of_bias.transpose() * misfit(w))
             .sum();
-        (sum / residuals.len() as f64).sqrt()
+        let b = inverse * rhs;
+        let sum: f64 = windows
+            .iter()
+            .map(|w| (misfit(w) - w.of_bias * b).norm_squared())
+            .sum();
+        (sum / windows.len() as f64).sqrt()
     };
     let recorded = rms_of(&Matrix3::identity());
     let (best, best_rms) = signed_permutations()
@@ -221,6 +227,17 @@ pub fn check_mag_axes(rec: &Recording) -> Result<(), FormatError> {
         best_ut: best_rms,
         windows: windows.len(),
     })
+}
+
+/// A stretch of turning in [`check_mag_axes`].
+struct Turn {
+    /// `Rᵀ`, the gyro's rotation over it transposed.
+    rt: Matrix3<f64>,
+    /// The magnetometer's readings at its ends.
+    before: Vector3<f64>,
+    after: Vector3<f64>,
+    /// `I − Rᵀ`, which multiplies the bias.
+    of_bias: Matrix3<f64>,
 }
 
 /// The 23 rotations among the signed permutations of three axes but the identity, each with
