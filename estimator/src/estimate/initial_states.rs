@@ -176,39 +176,13 @@ pub(super) fn carried_back<M: Model + ?Sized>(
     let identity = identity_state(model, &targets, p_turn, c)?;
     let (nx, nu) = (model.nx(), model.nu());
     let mut x = identity.clone();
-    let (mut k1, mut k2, mut k3, mut k4) =
-        (vec![0.0; nx], vec![0.0; nx], vec![0.0; nx], vec![0.0; nx]);
-    let (mut xs, mut us) = (vec![0.0; nx], vec![0.0; nu]);
+    let mut rk4 = Rk4Step::new(nx, nu);
     for k in 0..time.len().saturating_sub(1) {
         let (u0, u1) = (
             &inputs[k * nu..(k + 1) * nu],
             &inputs[(k + 1) * nu..(k + 2) * nu],
         );
-        let h = time[k + 1] - time[k];
-        let mut stage = |a: f64, from: Option<&[f64]>, out: &mut [f64]| {
-            for i in 0..nx {
-                xs[i] = x[i] + from.map_or(0.0, |d| a * h * d[i]);
-            }
-            for j in 0..nu {
-                us[j] = u0[j] + a * (u1[j] - u0[j]);
-            }
-            model.f(
-                &Point {
-                    x: &xs,
-                    u: &us,
-                    p,
-                    c,
-                },
-                out,
-            );
-        };
-        stage(0.0, None, &mut k1);
-        stage(0.5, Some(&k1), &mut k2);
-        stage(0.5, Some(&k2), &mut k3);
-        stage(1.0, Some(&k3), &mut k4);
-        for i in 0..nx {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        rk4.advance(model, &mut x, (u0, u1), time[k + 1] - time[k], (p, c));
         if !x.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -261,32 +235,54 @@ fn body_rate_inputs<M: Model + ?Sized>(model: &M) -> Option<[usize; 3]> {
 
 /// Integrates `x' = f(x, u)` over one second (RK4): with `u` a rate, a rotation by it.
 fn rotate<M: Model + ?Sized>(model: &M, x: &mut [f64], u: &[f64], p: &[f64], c: &[f64]) {
-    let nx = x.len();
     let h = 1.0 / ROTATION_STEPS as f64;
-    let f = |x: &[f64], out: &mut [f64]| model.f(&Point { x, u, p, c }, out);
-    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
-        vec![0.0; nx],
-        vec![0.0; nx],
-        vec![0.0; nx],
-        vec![0.0; nx],
-        vec![0.0; nx],
-    );
+    let mut rk4 = Rk4Step::new(x.len(), u.len());
     for _ in 0..ROTATION_STEPS {
-        f(x, &mut k1);
-        for i in 0..nx {
-            tmp[i] = x[i] + 0.5 * h * k1[i];
+        rk4.advance(model, x, (u, u), h, (p, c));
+    }
+}
+
+/// RK4 steps of `x' = f(x, u)`, the input linear over each step, with their buffers.
+struct Rk4Step {
+    k: [Vec<f64>; 4],
+    xs: Vec<f64>,
+    us: Vec<f64>,
+}
+
+impl Rk4Step {
+    fn new(nx: usize, nu: usize) -> Self {
+        Self {
+            k: std::array::from_fn(|_| vec![0.0; nx]),
+            xs: vec![0.0; nx],
+            us: vec![0.0; nu],
         }
-        f(&tmp, &mut k2);
-        for i in 0..nx {
-            tmp[i] = x[i] + 0.5 * h * k2[i];
+    }
+
+    /// Advances `x` over `h` with the input going from `u0` to `u1`.
+    fn advance<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        x: &mut [f64],
+        (u0, u1): (&[f64], &[f64]),
+        h: f64,
+        (p, c): (&[f64], &[f64]),
+    ) {
+        let Self { k, xs, us } = self;
+        for (stage, a) in [0.0, 0.5, 0.5, 1.0].into_iter().enumerate() {
+            if stage == 0 {
+                xs.copy_from_slice(x);
+            } else {
+                for ((s, xi), d) in xs.iter_mut().zip(x.iter()).zip(&k[stage - 1]) {
+                    *s = xi + a * h * d;
+                }
+            }
+            for ((u, a0), a1) in us.iter_mut().zip(u0).zip(u1) {
+                *u = a0 + a * (a1 - a0);
+            }
+            model.f(&Point { x: xs, u: us, p, c }, &mut k[stage]);
         }
-        f(&tmp, &mut k3);
-        for i in 0..nx {
-            tmp[i] = x[i] + h * k3[i];
-        }
-        f(&tmp, &mut k4);
-        for i in 0..nx {
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi += h / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
         }
     }
 }
