@@ -124,6 +124,9 @@ enum Command {
         /// Unit of the gyro columns: rad/s or deg/s.
         #[arg(long, default_value = "rad/s")]
         gyro_unit: String,
+        /// Unit of the accelerometer columns: m/s^2, g or mg.
+        #[arg(long, default_value = "m/s^2")]
+        acc_unit: String,
         /// Unit of the magnetometer columns: uT, nT, mG or gauss.
         #[arg(long, default_value = "uT")]
         mag_unit: String,
@@ -211,6 +214,9 @@ enum Command {
         /// Unit of the gyro columns: rad/s or deg/s.
         #[arg(long, default_value = "rad/s")]
         gyro_unit: String,
+        /// Unit of the accelerometer columns: m/s^2, g or mg.
+        #[arg(long, default_value = "m/s^2")]
+        acc_unit: String,
         /// Unit of the magnetometer columns: uT, nT, mG or gauss.
         #[arg(long, default_value = "uT")]
         mag_unit: String,
@@ -554,12 +560,14 @@ fn run(cli: Cli) -> Result<()> {
             hill,
             out,
             gyro_unit,
+            acc_unit,
             mag_unit,
         } => {
             use telemark::commands::detect_jumps;
             use telemark::formats::{hill::resolve_hill, phases::write_phases, recording};
             let units = recording::Units {
                 gyro: gyro_unit.parse()?,
+                acc: acc_unit.parse()?,
                 mag: mag_unit.parse()?,
             };
             let hill = resolve_hill(&hill)?;
@@ -654,6 +662,7 @@ fn run(cli: Cli) -> Result<()> {
             sensitivities,
             bounds,
             gyro_unit,
+            acc_unit,
             mag_unit,
             max_iterations,
             noise,
@@ -671,6 +680,7 @@ fn run(cli: Cli) -> Result<()> {
                 sensitivities,
                 bounds,
                 gyro_unit,
+                acc_unit,
                 mag_unit,
                 max_iterations,
                 noise: noise.options(),

@@ -165,6 +165,7 @@ fn readers(dir: &Path) -> Vec<Reader> {
     };
     let units_deg = recording::Units {
         gyro: recording::GyroUnit::DegPerS,
+        acc: recording::AccUnit::G,
         mag: recording::MagUnit::Gauss,
     };
     vec![

@@ -377,3 +377,78 @@ fn a_sensor_first_put_down_where_the_field_is_disturbed_gives_its_true_errors_to
         },
     );
 }
+
+/// An accelerometer logged in g, as many IMUs log it: refused as it is, with the option named,
+/// and read with `--acc-unit g` it gives the orientation of the same recording in m/s².
+#[test]
+fn an_accelerometer_logged_in_g_is_read_with_its_unit() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let in_si = dir.path().join("si.csv");
+    write_recording(&in_si, [1.6, 1.3, 1.9], PLAIN);
+    let text = std::fs::read_to_string(&in_si).expect("recording");
+    let mut lines = text.lines();
+    let mut in_g = lines.next().expect("header").to_owned() + "\n";
+    for line in lines {
+        let fields: Vec<String> = line
+            .split(',')
+            .enumerate()
+            .map(|(i, v)| match i {
+                4..=6 => (v.parse::<f64>().expect("a number") / 9.80665).to_string(),
+                _ => v.to_owned(),
+            })
+            .collect();
+        in_g += &(fields.join(",") + "\n");
+    }
+    let in_g_path = dir.path().join("g.csv");
+    std::fs::write(&in_g_path, in_g).expect("written");
+    let (si, g) = (
+        in_si.to_str().expect("utf-8"),
+        in_g_path.to_str().expect("utf-8"),
+    );
+    let refused = Command::new(env!("CARGO_BIN_EXE_telemark"))
+        .args([
+            "estimate",
+            g,
+            "--out",
+            dir.path().join("refused").to_str().expect("utf-8"),
+        ])
+        .output()
+        .expect("the binary runs");
+    let message = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "accepted in the wrong unit");
+    assert!(
+        message.contains("they look like g given as m/s^2; use --acc-unit g"),
+        "{message}"
+    );
+    let (out_si, out_g) = (dir.path().join("out-si"), dir.path().join("out-g"));
+    telemark(&["estimate", si, "--out", out_si.to_str().expect("utf-8")]);
+    telemark(&[
+        "estimate",
+        g,
+        "--out",
+        out_g.to_str().expect("utf-8"),
+        "--acc-unit",
+        "g",
+    ]);
+    let attitude = |out: &Path| -> Vec<f64> {
+        std::fs::read_to_string(out.join("attitude.csv"))
+            .expect("attitude.csv")
+            .lines()
+            .skip(1)
+            .flat_map(|l| {
+                l.split(',')
+                    .map(|v| v.parse::<f64>().expect("a number"))
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let (a, b) = (attitude(&out_si), attitude(&out_g));
+    assert_eq!(a.len(), b.len());
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    // The readings differ by the rounding of a division and a multiplication.
+    assert!(worst < 1e-6, "attitude.csv differs by up to {worst}");
+}

@@ -258,7 +258,7 @@ fn run_estimate(
 #[pyfunction]
 #[pyo3(signature = (
     recording, table=None, *, hill=None, phases=None, date=None, model=None, out=None,
-    cost=None, sensitivities=None, bounds=Vec::new(), gyro_unit=None, mag_unit=None,
+    cost=None, sensitivities=None, bounds=Vec::new(), gyro_unit=None, acc_unit=None, mag_unit=None,
     max_iterations=None, noise=None, gyro_noise=None, mag_noise=None, pseudo_noise_deg=None,
     mag_ref_ut=None, max_gap=None, correlated_errors=false
 ))]
@@ -276,6 +276,7 @@ fn estimate<'py>(
     sensitivities: Option<String>,
     bounds: Vec<String>,
     gyro_unit: Option<String>,
+    acc_unit: Option<String>,
     mag_unit: Option<String>,
     max_iterations: Option<usize>,
     noise: Option<String>,
@@ -297,6 +298,7 @@ fn estimate<'py>(
         sensitivities: sensitivities.unwrap_or(defaults.sensitivities),
         bounds,
         gyro_unit: gyro_unit.unwrap_or(defaults.gyro_unit),
+        acc_unit: acc_unit.unwrap_or(defaults.acc_unit),
         mag_unit: mag_unit.unwrap_or(defaults.mag_unit),
         max_iterations,
         noise: NoiseOptions {
@@ -335,13 +337,14 @@ fn estimate<'py>(
 /// jump a dict with `samples` (start, end), `phases` (the phases file's fields, JSON), `toml`
 /// (the phases file) and `notes`.
 #[pyfunction]
-#[pyo3(signature = (recording, table=None, *, hill, gyro_unit=None, mag_unit=None))]
+#[pyo3(signature = (recording, table=None, *, hill, gyro_unit=None, acc_unit=None, mag_unit=None))]
 fn detect_phases<'py>(
     py: Python<'py>,
     recording: PathBuf,
     table: Option<(Vec<String>, Vec<Bound<'py, PyAny>>)>,
     hill: String,
     gyro_unit: Option<String>,
+    acc_unit: Option<String>,
     mag_unit: Option<String>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let recording = Recording::new(recording, table)?;
@@ -350,6 +353,7 @@ fn detect_phases<'py>(
         .detach(|| -> anyhow::Result<_> {
             let units = Units {
                 gyro: gyro_unit.unwrap_or(defaults.gyro_unit).parse()?,
+                acc: acc_unit.unwrap_or(defaults.acc_unit).parse()?,
                 mag: mag_unit.unwrap_or(defaults.mag_unit).parse()?,
             };
             let hill = telemark::formats::hill::resolve_hill(&hill)?;

@@ -81,6 +81,7 @@ def estimate(
     sensitivities: Literal["analytic", "fd-forward", "fd-central"] = "analytic",
     bounds: Mapping[str, tuple[float, float]] | Iterable[str] | str | None = None,
     gyro_unit: Literal["rad/s", "deg/s"] = "rad/s",
+    acc_unit: Literal["m/s^2", "g", "mg"] = "m/s^2",
     mag_unit: Literal["uT", "nT", "mG", "gauss"] = "uT",
     max_iterations: int | None = None,
     noise: Literal["estimate", "fixed", "paper"] | None = None,
@@ -96,6 +97,7 @@ def detect_phases(
     hill: PathLike,
     *,
     gyro_unit: Literal["rad/s", "deg/s"] | None = None,
+    acc_unit: Literal["m/s^2", "g", "mg"] | None = None,
     mag_unit: Literal["uT", "nT", "mG", "gauss"] | None = None,
 ) -> list[Phases]: ...
 def simulate(

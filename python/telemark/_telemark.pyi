@@ -20,6 +20,7 @@ def detect_phases(
     *,
     hill: str,
     gyro_unit: str | None = None,
+    acc_unit: str | None = None,
     mag_unit: str | None = None,
 ) -> list[dict[str, Any]]: ...
 def simulate(out: str, **options: Any) -> list[dict[str, Any]]: ...

@@ -92,6 +92,12 @@ def test_wrong_units(cli, left, table, camp, tmp_path):
         "--gyro-unit", "rpm", "--out", tmp_path / "o",
     )  # fmt: skip
     assert "expected rad/s or deg/s" in got
+    got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, acc_unit="G"))
+    assert got == cli_message(
+        cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
+        "--acc-unit", "G", "--out", tmp_path / "o",
+    )  # fmt: skip
+    assert "expected m/s^2, g or mg" in got
 
 
 def test_option_mistakes(left, camp):

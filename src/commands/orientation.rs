@@ -163,7 +163,7 @@ pub fn estimate_orientation_of(
     // what the sensors read: a unit mistake would otherwise fit nonsense and report it ok.
     check_mag_norm(&rec, opts.units.mag, EARTH_FIELD_MIDDLE_UT)?;
     check_gyro_range(&rec, opts.units.gyro)?;
-    check_acc_norm(&rec)?;
+    check_acc_norm(&rec, opts.units.acc)?;
     check_mag_axes(&rec)?;
     let input = channels(&rec, true);
     let angles = check_model(model, &input, recording)?;

@@ -26,6 +26,7 @@ pub struct EstimateArgs {
     pub sensitivities: String,
     pub bounds: Vec<String>,
     pub gyro_unit: String,
+    pub acc_unit: String,
     pub mag_unit: String,
     pub max_iterations: Option<usize>,
     pub noise: NoiseOptions,
@@ -46,6 +47,7 @@ impl Default for EstimateArgs {
             sensitivities: "analytic".to_owned(),
             bounds: Vec::new(),
             gyro_unit: "rad/s".to_owned(),
+            acc_unit: "m/s^2".to_owned(),
             mag_unit: "uT".to_owned(),
             max_iterations: None,
             noise: NoiseOptions::default(),
@@ -69,6 +71,7 @@ impl EstimateArgs {
         let sensitivities = parse_sensitivities(&self.sensitivities)?;
         let units = Units {
             gyro: self.gyro_unit.parse()?,
+            acc: self.acc_unit.parse()?,
             mag: self.mag_unit.parse()?,
         };
         let noise = self

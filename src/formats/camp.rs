@@ -7,6 +7,7 @@
 //! [defaults]                       # all optional
 //! model = "ski_euler_acc"          # a model of `telemark models` (default ski_euler)
 //! gyro_unit = "deg/s"              # rad/s | deg/s
+//! acc_unit = "g"                   # m/s^2 | g | mg
 //! mag_unit = "uT"                  # uT | nT | mG | gauss
 //! cost = "paper"                   # paper | fem | pem
 //! sensitivities = "analytic"       # analytic | fd-forward | fd-central
@@ -109,6 +110,7 @@ struct RawCamp {
 struct RawDefaults {
     model: Option<Spanned<String>>,
     gyro_unit: Option<Spanned<String>>,
+    acc_unit: Option<Spanned<String>>,
     mag_unit: Option<Spanned<String>>,
     cost: Option<Spanned<String>>,
     sensitivities: Option<Spanned<String>>,
@@ -275,6 +277,12 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
                 invalid(span_line(text, u), "gyro_unit", e.to_string())
             })?;
         }
+        if let Some(u) = &d.acc_unit {
+            defaults.units.acc = u
+                .get_ref()
+                .parse()
+                .map_err(|e: FormatError| invalid(span_line(text, u), "acc_unit", e.to_string()))?;
+        }
         if let Some(u) = &d.mag_unit {
             defaults.units.mag = u
                 .get_ref()
@@ -394,7 +402,7 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::formats::recording::{GyroUnit, MagUnit};
+    use crate::formats::recording::{AccUnit, GyroUnit, MagUnit};
     use crate::formats::testutil;
 
     const HILL: &str = "name = \"Test hill\"\nlatitude_deg = 47.9\nlongitude_deg = 8.11\n\
@@ -431,6 +439,16 @@ file = "/data/a1/j1_right.csv"
     }
 
     #[test]
+    fn the_accelerometer_unit_is_a_default_too() {
+        let (_dir, c) = load(&CAMP.replace("mag_unit = \"nT\"", "acc_unit = \"mg\""));
+        let units = c.unwrap().defaults.units;
+        assert_eq!(
+            (units.acc, units.mag),
+            (AccUnit::MilliG, MagUnit::MicroTesla)
+        );
+    }
+
+    #[test]
     fn loads_a_camp_with_paths_relative_to_the_manifest() {
         let (dir, c) = load(CAMP);
         let c = c.unwrap();
@@ -439,6 +457,7 @@ file = "/data/a1/j1_right.csv"
         assert_eq!(c.date, field::parse_date("2025-08-15").unwrap());
         assert_eq!(c.defaults.units.gyro, GyroUnit::DegPerS);
         assert_eq!(c.defaults.units.mag, MagUnit::NanoTesla);
+        assert_eq!(c.defaults.units.acc, AccUnit::default());
         assert_eq!(c.defaults.cost.as_deref(), Some("fem"));
         assert_eq!(c.defaults.sensitivities.as_deref(), Some("fd-central"));
         assert_eq!(c.recordings.len(), 2);
@@ -540,6 +559,10 @@ file = "/data/a1/j1_right.csv"
             (
                 CAMP.replace("\"nT\"", "\"T\""),
                 "camp.toml:6: field `mag_unit`: `T`: unknown magnetometer unit",
+            ),
+            (
+                CAMP.replace("mag_unit = \"nT\"", "acc_unit = \"G\""),
+                "camp.toml:6: field `acc_unit`: `G`: unknown accelerometer unit",
             ),
             (
                 CAMP.replace("ski = \"left\"", "skis = \"left\""),

@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::FormatError;
-use super::recording::{GyroUnit, MagUnit, Recording};
+use super::recording::{AccUnit, GyroUnit, MagUnit, Recording, STANDARD_GRAVITY};
 
 /// Ratio of the magnetometer's median norm to the reference field beyond which (or below
 /// its inverse) the recording is rejected. Uncalibrated low-cost magnetometers (biases up
@@ -26,28 +26,26 @@ pub fn check_mag_norm(
     if (1.0 / MAG_NORM_MAX_RATIO..=MAG_NORM_MAX_RATIO).contains(&ratio) {
         return Ok(());
     }
-    // If the file were in unit u, its values would be ratio · f(u)/f(used) of the reference.
-    let best = MagUnit::ALL
-        .into_iter()
-        .filter(|&u| u != unit)
-        .map(|u| {
-            let r = ratio * u.to_micro_tesla() / unit.to_micro_tesla();
-            (u, r.log10().abs())
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1));
     let size = if ratio > 1.0 {
         format!("values ~{:.0}× too large", ratio)
     } else {
         format!("values ~{:.0}× too small", 1.0 / ratio)
     };
-    let hint = Some(match best {
-        Some((u, dist)) if dist < MAG_NORM_MAX_RATIO.log10() => format!(
+    let likely = likely_unit(
+        &MagUnit::ALL,
+        unit,
+        MagUnit::to_micro_tesla,
+        ratio,
+        MAG_NORM_MAX_RATIO,
+    );
+    let hint = Some(match likely {
+        Some(u) => format!(
             "{size}: they look like {} given as {}; use --mag-unit {}",
             u.name(),
             unit.name(),
             u.name()
         ),
-        _ => format!("{size}: check the magnetometer unit and the sensor"),
+        None => format!("{size}: check the magnetometer unit and the sensor"),
     });
     Err(FormatError::MagnitudeMismatch {
         path: rec.path.clone(),
@@ -71,13 +69,29 @@ pub const GYRO_MAX_RATE: f64 = 70.0;
 /// glitch.
 const GYRO_BEYOND_MAX_SHARE: f64 = 1e-3;
 
-/// Standard gravity, m/s², against which the accelerometer's median norm is checked.
-const GRAVITY: f64 = 9.80665;
-
 /// Ratio of the accelerometer's median norm to gravity beyond which (or below its inverse) the
 /// recording is rejected: a body's acceleration and a sensor's bias stay well inside it, g and
 /// mg (×0.1, ×100) do not.
 const ACC_NORM_MAX_RATIO: f64 = 3.0;
+
+/// The unit other than `used` (of `all`, with its factor to the checked one) in which values
+/// read as `ratio` times what they should be would be within `max_ratio` of it, the nearest.
+fn likely_unit<U: Copy + PartialEq>(
+    all: &[U],
+    used: U,
+    factor: impl Fn(U) -> f64,
+    ratio: f64,
+    max_ratio: f64,
+) -> Option<U> {
+    // If the file were in unit u, its values would be ratio · f(u)/f(used) of what they should.
+    all.iter()
+        .copied()
+        .filter(|&u| u != used)
+        .map(|u| (u, (ratio * factor(u) / factor(used)).log10().abs()))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .filter(|&(_, distance)| distance < max_ratio.log10())
+        .map(|(u, _)| u)
+}
 
 /// The norm of every sample of a three-axis sensor.
 fn norms(v: &[[f64; 3]]) -> Vec<f64> {
@@ -115,26 +129,38 @@ pub fn check_gyro_range(rec: &Recording, unit: GyroUnit) -> Result<(), FormatErr
 }
 
 /// Rejects an accelerometer whose median norm is not about gravity (at rest it is gravity, and
-/// in a recording's motion it stays near it), naming g or mg when that explains it.
-pub fn check_acc_norm(rec: &Recording) -> Result<(), FormatError> {
+/// in a recording's motion it stays near it), naming the unit the values look like when that
+/// explains it. `unit` is the unit the file was loaded with.
+pub fn check_acc_norm(rec: &Recording, unit: AccUnit) -> Result<(), FormatError> {
     let median = median_norm(&rec.acc);
-    let ratio = median / GRAVITY;
+    let ratio = median / STANDARD_GRAVITY;
     if (1.0 / ACC_NORM_MAX_RATIO..=ACC_NORM_MAX_RATIO).contains(&ratio) {
         return Ok(());
     }
-    let near = |factor: f64| (ratio * factor).log10().abs() < ACC_NORM_MAX_RATIO.log10();
-    let hint = if near(GRAVITY) {
-        "they look like g; the columns are in m/s² (multiply by 9.80665)"
-    } else if near(GRAVITY / 1000.0) {
-        "they look like mg; the columns are in m/s² (multiply by 0.00980665)"
-    } else {
-        "check the accelerometer's unit (m/s²) and the sensor"
+    let likely = likely_unit(
+        &AccUnit::ALL,
+        unit,
+        AccUnit::to_meters_per_s2,
+        ratio,
+        ACC_NORM_MAX_RATIO,
+    );
+    let hint = match likely {
+        Some(u) => format!(
+            "they look like {} given as {}; use --acc-unit {}",
+            u.name(),
+            unit.name(),
+            u.name()
+        ),
+        None => format!(
+            "check the accelerometer's unit ({}) and the sensor",
+            unit.name()
+        ),
     };
     Err(FormatError::AccelerationMismatch {
         path: rec.path.clone(),
         median,
         ratio,
-        hint: hint.to_owned(),
+        hint,
     })
 }
 
@@ -455,24 +481,33 @@ mod tests {
 
     #[test]
     fn an_accelerometer_far_from_gravity_names_g_or_mg() {
-        let at = |acc: [f64; 3]| check_acc_norm(&rec_turning(0.0, 0, acc));
+        let at = |acc: [f64; 3], unit: AccUnit| check_acc_norm(&rec_turning(0.0, 0, acc), unit);
         // Gravity with a tilt and a 0.3 m/s² bias: accepted.
-        assert!(at([3.0, 0.3, 9.4]).is_ok());
-        for (acc, hint) in [
+        assert!(at([3.0, 0.3, 9.4], AccUnit::MetersPerS2).is_ok());
+        for (acc, unit, hint) in [
             (
                 [0.3, 0.03, 0.95],
-                "they look like g; the columns are in m/s² (multiply by 9.80665)",
+                AccUnit::MetersPerS2,
+                "they look like g given as m/s^2; use --acc-unit g",
             ),
             (
                 [300.0, 30.0, 950.0],
-                "they look like mg; the columns are in m/s²",
+                AccUnit::MetersPerS2,
+                "they look like mg given as m/s^2; use --acc-unit mg",
+            ),
+            // A file in m/s² loaded as g: its values come out 9.8 times too large.
+            (
+                [29.4, 2.9, 92.2],
+                AccUnit::G,
+                "they look like m/s^2 given as g; use --acc-unit m/s^2",
             ),
             (
                 [0.0, 0.0, 0.02],
-                "check the accelerometer's unit (m/s²) and the sensor",
+                AccUnit::MetersPerS2,
+                "check the accelerometer's unit (m/s^2) and the sensor",
             ),
         ] {
-            let e = at(acc).unwrap_err();
+            let e = at(acc, unit).unwrap_err();
             assert!(matches!(e, FormatError::AccelerationMismatch { .. }));
             let msg = e.to_string();
             assert!(

@@ -167,10 +167,61 @@ impl FromStr for MagUnit {
     }
 }
 
+/// Unit of the accelerometer columns in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AccUnit {
+    #[default]
+    MetersPerS2,
+    /// Standard gravity, 9.80665 m/s², as many IMUs log their accelerometer.
+    G,
+    MilliG,
+}
+
+/// Standard gravity, the g of an accelerometer's datasheet, m/s².
+pub(crate) const STANDARD_GRAVITY: f64 = 9.80665;
+
+impl AccUnit {
+    pub(crate) const ALL: [AccUnit; 3] = [AccUnit::MetersPerS2, AccUnit::G, AccUnit::MilliG];
+
+    /// Factor to m/s².
+    pub fn to_meters_per_s2(self) -> f64 {
+        match self {
+            AccUnit::MetersPerS2 => 1.0,
+            AccUnit::G => STANDARD_GRAVITY,
+            AccUnit::MilliG => STANDARD_GRAVITY / 1000.0,
+        }
+    }
+
+    /// The spelling `--acc-unit` accepts.
+    pub fn name(self) -> &'static str {
+        match self {
+            AccUnit::MetersPerS2 => "m/s^2",
+            AccUnit::G => "g",
+            AccUnit::MilliG => "mg",
+        }
+    }
+}
+
+impl FromStr for AccUnit {
+    type Err = FormatError;
+    fn from_str(s: &str) -> Result<Self, FormatError> {
+        match s {
+            "m/s^2" | "m/s2" | "m/s²" => Ok(AccUnit::MetersPerS2),
+            "g" => Ok(AccUnit::G),
+            "mg" => Ok(AccUnit::MilliG),
+            _ => Err(FormatError::InvalidValue {
+                value: s.to_string(),
+                message: "unknown accelerometer unit; expected m/s^2, g or mg".into(),
+            }),
+        }
+    }
+}
+
 /// Units of a recording file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Units {
     pub gyro: GyroUnit,
+    pub acc: AccUnit,
     pub mag: MagUnit,
 }
 
@@ -213,7 +264,11 @@ pub fn parse_recording_with_gaps(
         mag: Vec::new(),
     };
     let mut lines = Vec::new();
-    let (kg, km) = (units.gyro.to_rad_per_s(), units.mag.to_micro_tesla());
+    let (kg, ka, km) = (
+        units.gyro.to_rad_per_s(),
+        units.acc.to_meters_per_s2(),
+        units.mag.to_micro_tesla(),
+    );
     let end = read_table(path, bytes, &COLUMNS, |line, v| {
         // A unit conversion can overflow what the file holds (1e307 gauss).
         let converted = |k: usize, factor: f64| {
@@ -232,7 +287,8 @@ pub fn parse_recording_with_gaps(
         rec.time.push(v[0]);
         rec.gyro
             .push([converted(1, kg)?, converted(2, kg)?, converted(3, kg)?]);
-        rec.acc.push([v[4], v[5], v[6]]);
+        rec.acc
+            .push([converted(4, ka)?, converted(5, ka)?, converted(6, ka)?]);
         rec.mag
             .push([converted(7, km)?, converted(8, km)?, converted(9, km)?]);
         lines.push(line);
@@ -400,7 +456,7 @@ mod tests {
             // Rates fall from their extremes at the first sample (constant extremes would be
             // a saturated gyro).
             s += &format!(
-                "{},{},{},{},0,0,9.81,20000,0,44000\n",
+                "{},{},{},{},0,0,1,20000,0,44000\n",
                 i as f64 * 0.01,
                 180 - i,
                 90 - i,
@@ -410,6 +466,7 @@ mod tests {
         let p = testutil::write(&dir, "rec.csv", &s);
         let units = Units {
             gyro: "deg/s".parse().unwrap(),
+            acc: "g".parse().unwrap(),
             mag: "nT".parse().unwrap(),
         };
         let r = load_recording(&p, units).unwrap();
@@ -419,6 +476,17 @@ mod tests {
         assert!((r.gyro[0][2] + pi / 4.0).abs() < 1e-12);
         assert!((r.mag[0][0] - 20.0).abs() < 1e-12);
         assert!((r.mag[0][2] - 44.0).abs() < 1e-12);
+        assert_eq!(r.acc[0], [0.0, 0.0, 9.80665]);
+        for (unit, factor) in [
+            ("m/s^2", 1.0),
+            ("m/s²", 1.0),
+            ("g", 9.80665),
+            ("mg", 0.00980665),
+        ] {
+            assert_eq!(unit.parse::<AccUnit>().unwrap().to_meters_per_s2(), factor);
+        }
+        let e = "G".parse::<AccUnit>().unwrap_err().to_string();
+        assert!(e.contains("`G`") && e.contains("m/s^2, g or mg"), "{e}");
         for (unit, factor) in [("uT", 1.0), ("µT", 1.0), ("mG", 0.1), ("gauss", 100.0)] {
             assert_eq!(unit.parse::<MagUnit>().unwrap().to_micro_tesla(), factor);
         }

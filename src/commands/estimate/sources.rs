@@ -8,7 +8,7 @@ use telemark_estimator::estimate::{PerClass, Sensitivities};
 use super::{EstimateOptions, sensitivities_name};
 use crate::formats::provenance::{InputFile, Provenance};
 use crate::formats::read_bytes;
-use crate::formats::recording::Units;
+use crate::formats::recording::{AccUnit, Units};
 use crate::formats::shown;
 
 /// The inputs of an estimate, read once: parsed and hashed from the same bytes.
@@ -72,7 +72,7 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         hill,
         date,
         mag_ref_ned_ut,
-        units: Units { gyro, mag },
+        units: Units { gyro, acc, mag },
         cost,
         sensitivities,
         bounds,
@@ -121,7 +121,11 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         "noise": noise,
         "max_gap_s": max_gap,
     });
-    // Only where it is on, so that the records of outputs made before it existed still match.
+    // Only where they differ from the defaults, so that the records of outputs made before
+    // they existed still match.
+    if *acc != AccUnit::default() {
+        record["acc_unit"] = serde_json::json!(acc.name());
+    }
     if *correlated_errors {
         record["correlated_errors"] = serde_json::json!(true);
     }
