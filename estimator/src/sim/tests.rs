@@ -1,3 +1,5 @@
+use std::f64::consts::PI;
+
 use super::*;
 
 const DEG: f64 = PI / 180.0;
