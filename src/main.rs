@@ -130,6 +130,10 @@ enum Command {
         /// Unit of the magnetometer columns: uT, nT, mG or gauss.
         #[arg(long, default_value = "uT")]
         mag_unit: String,
+        /// The body's x, y, z as the file's axes, for all three sensors: `-y,x,z` for a sensor
+        /// turned by 90° about z (a ski's body: x to the tip, y right, z down through the sole).
+        #[arg(long, default_value = "x,y,z", allow_hyphen_values = true)]
+        axes: String,
         /// Levenberg-Marquardt iteration limit (default 50); a run that hits it is reported
         /// as not converged, with its best iterate.
         #[arg(long)]
@@ -220,6 +224,10 @@ enum Command {
         /// Unit of the magnetometer columns: uT, nT, mG or gauss.
         #[arg(long, default_value = "uT")]
         mag_unit: String,
+        /// The body's x, y, z as the file's axes, for all three sensors: `-y,x,z` for a sensor
+        /// turned by 90° about z (a ski's body: x to the tip, y right, z down through the sole).
+        #[arg(long, default_value = "x,y,z", allow_hyphen_values = true)]
+        axes: String,
     },
     /// Score an orientation estimate (OUT of `estimate` without --hill) against the truth
     /// columns of its recording (truth_qw..truth_qz, movement) with the BROAD benchmark's
@@ -562,6 +570,7 @@ fn run(cli: Cli) -> Result<()> {
             gyro_unit,
             acc_unit,
             mag_unit,
+            axes,
         } => {
             use telemark::commands::detect_jumps;
             use telemark::formats::{hill::resolve_hill, phases::write_phases, recording};
@@ -569,6 +578,7 @@ fn run(cli: Cli) -> Result<()> {
                 gyro: gyro_unit.parse()?,
                 acc: acc_unit.parse()?,
                 mag: mag_unit.parse()?,
+                axes: axes.parse()?,
             };
             let hill = resolve_hill(&hill)?;
             let rec = recording::load_recording(&recording, units)?;
@@ -664,6 +674,7 @@ fn run(cli: Cli) -> Result<()> {
             gyro_unit,
             acc_unit,
             mag_unit,
+            axes,
             max_iterations,
             noise,
             max_gap,
@@ -682,6 +693,7 @@ fn run(cli: Cli) -> Result<()> {
                 gyro_unit,
                 acc_unit,
                 mag_unit,
+                axes,
                 max_iterations,
                 noise: noise.options(),
                 max_gap,

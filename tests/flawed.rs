@@ -219,3 +219,65 @@ fn a_camp_bridges_longer_gaps_with_its_max_gap() {
             .any(|b| b.kind == "gap" && b.samples == 80)
     );
 }
+
+/// A sensor turned by 90° about z on the ski (its x along the ski's right): before the
+/// mounting check it was fitted and reported `ok` with its attitude 93° off. Now it is refused
+/// with the `--axes` that reads it, which gives the estimate of the sensor mounted as assumed,
+/// on the command line and as a camp entry's `axes`.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "three full estimates: run in release")]
+fn a_sensor_turned_on_the_ski_is_refused_and_read_with_its_axes() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let camp = camp(dir.path());
+    let first = dir.path().join("as-mounted");
+    let o = estimate(&camp, &first, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rec = camp.join("a01-j01-left.csv");
+    // The file's x is the ski's y, its y minus the ski's x, for all three sensors.
+    rewrite(&rec, |_, mut f| {
+        for x in [1, 4, 7] {
+            let (ski_x, ski_y) = (f[x].clone(), f[x + 1].clone());
+            f[x] = ski_y;
+            f[x + 1] = match ski_x.strip_prefix('-') {
+                Some(positive) => positive.to_owned(),
+                None => format!("-{ski_x}"),
+            };
+        }
+        Some(f)
+    });
+    let out = dir.path().join("turned");
+    let o = estimate(&camp, &out, &[]);
+    assert!(!o.status.success(), "a turned sensor was accepted");
+    let err = stderr(&o);
+    assert!(
+        err.contains(&format!(
+            "{}: columns `gyro_*`, `acc_*`, `mag_*`: from the transition to the take-off the gyro \
+             turns by",
+            rec.display()
+        )) && err.contains("the ski's x, y, z are the file's (−y, x, z); use --axes -y,x,z"),
+        "{err}"
+    );
+    assert!(!out.join("params.json").exists());
+    let o = estimate(&camp, &out, &["--axes", "-y,x,z"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let attitude = |d: &Path| std::fs::read_to_string(d.join("attitude.csv")).expect("attitude");
+    assert_eq!(
+        attitude(&out),
+        attitude(&first),
+        "--axes reads it as mounted"
+    );
+    // In a camp, as the entry's own axes.
+    let manifest = camp.join("camp.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    let entry = "file = \"a01-j01-left.csv\"\n";
+    assert!(text.contains(entry));
+    std::fs::write(
+        &manifest,
+        text.replacen(entry, &format!("{entry}axes = \"-y,x,z\"\n"), 1),
+    )
+    .unwrap();
+    let batch = dir.path().join("batch");
+    let o = telemark(&["batch", s(&manifest), "--out", s(&batch)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(attitude(&batch.join("a01-j01-left")), attitude(&first));
+}

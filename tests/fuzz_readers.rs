@@ -167,6 +167,7 @@ fn readers(dir: &Path) -> Vec<Reader> {
         gyro: recording::GyroUnit::DegPerS,
         acc: recording::AccUnit::G,
         mag: recording::MagUnit::Gauss,
+        axes: "-y,x,z".parse().expect("axes"),
     };
     vec![
         Reader {

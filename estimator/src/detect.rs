@@ -275,7 +275,10 @@ pub struct JumpSegment {
 pub enum DetectError {
     #[error("invalid recording: {0}")]
     InvalidInput(String),
-    #[error("no ski jump found: {0}; give the phases in a phases file")]
+    #[error(
+        "no ski jump found: {0}; give the phases in a phases file (with it, a sensor turned on \
+         the ski is recognised and the axes that read it are named)"
+    )]
     NoJump(String),
     #[error(
         "phase detection is doubtful for the jump taking off at {takeoff:.2} s: {}; check the \

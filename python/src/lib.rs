@@ -258,7 +258,7 @@ fn run_estimate(
 #[pyfunction]
 #[pyo3(signature = (
     recording, table=None, *, hill=None, phases=None, date=None, model=None, out=None,
-    cost=None, sensitivities=None, bounds=Vec::new(), gyro_unit=None, acc_unit=None, mag_unit=None,
+    cost=None, sensitivities=None, bounds=Vec::new(), gyro_unit=None, acc_unit=None, mag_unit=None, axes=None,
     max_iterations=None, noise=None, gyro_noise=None, mag_noise=None, pseudo_noise_deg=None,
     mag_ref_ut=None, max_gap=None, correlated_errors=false
 ))]
@@ -278,6 +278,7 @@ fn estimate<'py>(
     gyro_unit: Option<String>,
     acc_unit: Option<String>,
     mag_unit: Option<String>,
+    axes: Option<String>,
     max_iterations: Option<usize>,
     noise: Option<String>,
     gyro_noise: Option<String>,
@@ -300,6 +301,7 @@ fn estimate<'py>(
         gyro_unit: gyro_unit.unwrap_or(defaults.gyro_unit),
         acc_unit: acc_unit.unwrap_or(defaults.acc_unit),
         mag_unit: mag_unit.unwrap_or(defaults.mag_unit),
+        axes: axes.unwrap_or(defaults.axes),
         max_iterations,
         noise: NoiseOptions {
             mode: noise,
@@ -337,7 +339,8 @@ fn estimate<'py>(
 /// jump a dict with `samples` (start, end), `phases` (the phases file's fields, JSON), `toml`
 /// (the phases file) and `notes`.
 #[pyfunction]
-#[pyo3(signature = (recording, table=None, *, hill, gyro_unit=None, acc_unit=None, mag_unit=None))]
+#[pyo3(signature = (recording, table=None, *, hill, gyro_unit=None, acc_unit=None, mag_unit=None, axes=None))]
+#[allow(clippy::too_many_arguments)]
 fn detect_phases<'py>(
     py: Python<'py>,
     recording: PathBuf,
@@ -346,6 +349,7 @@ fn detect_phases<'py>(
     gyro_unit: Option<String>,
     acc_unit: Option<String>,
     mag_unit: Option<String>,
+    axes: Option<String>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let recording = Recording::new(recording, table)?;
     let defaults = EstimateArgs::default();
@@ -355,6 +359,7 @@ fn detect_phases<'py>(
                 gyro: gyro_unit.unwrap_or(defaults.gyro_unit).parse()?,
                 acc: acc_unit.unwrap_or(defaults.acc_unit).parse()?,
                 mag: mag_unit.unwrap_or(defaults.mag_unit).parse()?,
+                axes: axes.unwrap_or(defaults.axes).parse()?,
             };
             let hill = telemark::formats::hill::resolve_hill(&hill)?;
             let rec = match &recording {

@@ -49,6 +49,7 @@ ESTIMATE_OPTIONS = (
     "gyro_unit",
     "acc_unit",
     "mag_unit",
+    "axes",
     "max_iterations",
     "noise",
     "gyro_noise",
@@ -158,7 +159,8 @@ def estimate(recording, hill=None, phases=None, date=None, model=None, *, out=No
     **options
         The CLI's options with underscores: ``cost`` ("pem"), ``sensitivities`` ("analytic"),
         ``bounds`` ({"gyro_bias_x": (lo, hi)} or ["NAME=LO:HI"]), ``gyro_unit`` ("rad/s"),
-        ``acc_unit`` ("m/s^2"), ``mag_unit`` ("uT"), ``max_iterations`` (50), ``noise`` ("estimate"), ``gyro_noise``,
+        ``acc_unit`` ("m/s^2"), ``mag_unit`` ("uT"), ``axes`` ("x,y,z": the body's
+        axes as the file's, "-y,x,z" for a sensor turned by 90° about z), ``max_iterations`` (50), ``noise`` ("estimate"), ``gyro_noise``,
         ``mag_noise``, ``pseudo_noise_deg`` (a value or {class: value}), ``mag_ref_ut``
         ((N, E, D)), ``max_gap`` (0.5 s), ``correlated_errors`` (False; always done without a
         hill).
@@ -193,7 +195,7 @@ def estimate(recording, hill=None, phases=None, date=None, model=None, *, out=No
     return results
 
 
-def detect_phases(recording, hill, *, gyro_unit=None, acc_unit=None, mag_unit=None):
+def detect_phases(recording, hill, *, gyro_unit=None, acc_unit=None, mag_unit=None, axes=None):
     """The phases the detector finds in a recording, as ``telemark phases``: one
     :class:`Phases` per jump (several for a session recording)."""
     path, table = _recording(recording)
@@ -204,6 +206,7 @@ def detect_phases(recording, hill, *, gyro_unit=None, acc_unit=None, mag_unit=No
         gyro_unit=gyro_unit,
         acc_unit=acc_unit,
         mag_unit=mag_unit,
+        axes=axes,
     )
     return [Phases._from_native(p) for p in found]
 

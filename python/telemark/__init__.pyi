@@ -83,6 +83,7 @@ def estimate(
     gyro_unit: Literal["rad/s", "deg/s"] = "rad/s",
     acc_unit: Literal["m/s^2", "g", "mg"] = "m/s^2",
     mag_unit: Literal["uT", "nT", "mG", "gauss"] = "uT",
+    axes: str = "x,y,z",
     max_iterations: int | None = None,
     noise: Literal["estimate", "fixed", "paper"] | None = None,
     gyro_noise: Sigma | None = None,
@@ -99,6 +100,7 @@ def detect_phases(
     gyro_unit: Literal["rad/s", "deg/s"] | None = None,
     acc_unit: Literal["m/s^2", "g", "mg"] | None = None,
     mag_unit: Literal["uT", "nT", "mG", "gauss"] | None = None,
+    axes: str | None = None,
 ) -> list[Phases]: ...
 def simulate(
     out: PathLike,

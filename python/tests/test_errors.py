@@ -98,6 +98,12 @@ def test_wrong_units(cli, left, table, camp, tmp_path):
         "--acc-unit", "G", "--out", tmp_path / "o",
     )  # fmt: skip
     assert "expected m/s^2, g or mg" in got
+    got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, axes="y,x,z"))
+    assert got == cli_message(
+        cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
+        "--axes", "y,x,z", "--out", tmp_path / "o",
+    )  # fmt: skip
+    assert "a mirror, not a rotation" in got
 
 
 def test_option_mistakes(left, camp):

@@ -14,6 +14,7 @@ use super::estimate::{
 };
 use crate::formats::camp::{Camp, CampRecording, load_camp};
 use crate::formats::output::{Status, SummaryRow, write_summary};
+use crate::formats::recording::Units;
 
 mod resume;
 
@@ -249,8 +250,23 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
             .map(|i| {
                 let r = chosen[i];
                 let dir = out.join(&r.id);
+                // An entry's own axes, for a sensor mounted unlike the camp's others.
+                let own;
+                let estimate_opts = match r.axes {
+                    Some(axes) => {
+                        own = EstimateOptions {
+                            units: Units {
+                                axes,
+                                ..estimate_opts.units
+                            },
+                            ..estimate_opts.clone()
+                        };
+                        &own
+                    }
+                    None => &estimate_opts,
+                };
                 let resumed = opts.resume.then(|| {
-                    let current = read_sources(&r.file, r.phases.as_deref(), &estimate_opts);
+                    let current = read_sources(&r.file, r.phases.as_deref(), estimate_opts);
                     match current {
                         Ok(sources) => resume::current_rows(r, &sources.provenance, &dir),
                         Err(e) => Err(format!("{e:#}")),
@@ -267,7 +283,7 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
                         if let Some(Some(why)) = &reason {
                             say(format!("resume: {}: {why}; estimating it again", r.id));
                         }
-                        let items = estimate(r, &estimate_opts, &dir);
+                        let items = estimate(r, estimate_opts, &dir);
                         for note in items.iter().filter_map(BatchItem::note) {
                             say(note);
                         }

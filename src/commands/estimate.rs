@@ -15,6 +15,7 @@ use telemark_models::Model;
 
 use crate::formats::field::{Date, reference_field};
 use crate::formats::hill::Hill;
+use crate::formats::mounting::check_mounting;
 use crate::formats::output::{
     AttitudeRow, BridgedReport, ClassReport, ConsistencyReport, DisturbanceReport, NOISE_COLUMNS,
     NoiseValue, PARAMETERS, Parameter, Params, StartReport, Status, write_attitude, write_params,
@@ -497,6 +498,11 @@ fn estimate_jump(
     check_mag_norm(rec, opts.units.mag, norm)?;
     check_gyro_range(rec, opts.units.gyro)?;
     check_mag_axes(rec)?;
+    let hill_angles = (
+        opts.hill.inrun_angle_deg.to_radians(),
+        opts.hill.takeoff_angle_deg.to_radians(),
+    );
+    check_mounting(rec, phases, hill_angles, &opts.units.axes)?;
 
     let input = channels(rec);
     let angles = super::orientation::check_model(model, &input, recording)?;

@@ -28,6 +28,8 @@ pub struct EstimateArgs {
     pub gyro_unit: String,
     pub acc_unit: String,
     pub mag_unit: String,
+    /// `--axes`: the body's x, y, z as the file's axes.
+    pub axes: String,
     pub max_iterations: Option<usize>,
     pub noise: NoiseOptions,
     pub max_gap: f64,
@@ -49,6 +51,7 @@ impl Default for EstimateArgs {
             gyro_unit: "rad/s".to_owned(),
             acc_unit: "m/s^2".to_owned(),
             mag_unit: "uT".to_owned(),
+            axes: "x,y,z".to_owned(),
             max_iterations: None,
             noise: NoiseOptions::default(),
             max_gap: DEFAULT_MAX_GAP_S,
@@ -73,6 +76,7 @@ impl EstimateArgs {
             gyro: self.gyro_unit.parse()?,
             acc: self.acc_unit.parse()?,
             mag: self.mag_unit.parse()?,
+            axes: self.axes.parse()?,
         };
         let noise = self
             .noise

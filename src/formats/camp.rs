@@ -8,6 +8,7 @@
 //! model = "ski_euler_acc"          # a model of `telemark models` (default ski_euler)
 //! gyro_unit = "deg/s"              # rad/s | deg/s
 //! acc_unit = "g"                   # m/s^2 | g | mg
+//! axes = "x,y,z"                   # the body's x, y, z as the file's axes (see --axes)
 //! mag_unit = "uT"                  # uT | nT | mG | gauss
 //! cost = "paper"                   # paper | fem | pem
 //! sensitivities = "analytic"       # analytic | fd-forward | fd-central
@@ -26,6 +27,7 @@
 //! athlete = "A1"
 //! jump = 1
 //! ski = "left"
+//! axes = "-y,x,z"                  # this recording's sensor turned by 90° about z
 //! ```
 //!
 //! The manifest is checked as a whole (hill, date, defaults, ids) before any recording is
@@ -42,7 +44,7 @@ use super::error::{excerpt, shortened};
 use super::field::{self, Date};
 use super::hill::{Hill, resolve_hill_in};
 use super::noise::NoiseOptions;
-use super::recording::Units;
+use super::recording::{Axes, Units};
 use super::{FormatError, parse_toml, read_bytes, span_line, utf8_text};
 
 /// Accepted `cost` values.
@@ -90,6 +92,8 @@ pub struct CampRecording {
     pub athlete: Option<String>,
     pub jump: Option<u32>,
     pub ski: Option<String>,
+    /// The entry's own `axes`, for a sensor mounted unlike the camp's others.
+    pub axes: Option<Axes>,
     /// Line of the entry's `id` in the manifest, for messages.
     pub line: usize,
 }
@@ -112,6 +116,7 @@ struct RawDefaults {
     gyro_unit: Option<Spanned<String>>,
     acc_unit: Option<Spanned<String>>,
     mag_unit: Option<Spanned<String>>,
+    axes: Option<Spanned<String>>,
     cost: Option<Spanned<String>>,
     sensitivities: Option<Spanned<String>>,
     mag_ref_ut: Option<Spanned<Vec<f64>>>,
@@ -132,6 +137,19 @@ struct RawRecording {
     athlete: Option<String>,
     jump: Option<u32>,
     ski: Option<String>,
+    axes: Option<Spanned<String>>,
+}
+
+/// An `axes` field, checked.
+fn parse_axes(
+    text: &str,
+    value: &Spanned<String>,
+    invalid: &dyn Fn(usize, &str, String) -> FormatError,
+) -> Result<Axes, FormatError> {
+    value
+        .get_ref()
+        .parse()
+        .map_err(|e: FormatError| invalid(span_line(text, value), "axes", e.to_string()))
 }
 
 /// The noise options of `[defaults]`, checked: a number or a per-class string for each σ.
@@ -283,6 +301,9 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
                 .parse()
                 .map_err(|e: FormatError| invalid(span_line(text, u), "acc_unit", e.to_string()))?;
         }
+        if let Some(a) = &d.axes {
+            defaults.units.axes = parse_axes(text, a, &invalid)?;
+        }
         if let Some(u) = &d.mag_unit {
             defaults.units.mag = u
                 .get_ref()
@@ -377,6 +398,11 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
             });
         }
         first_line.insert(id.clone(), line);
+        let axes = r
+            .axes
+            .as_ref()
+            .map(|a| parse_axes(text, a, &invalid))
+            .transpose()?;
         recordings.push(CampRecording {
             id,
             file: base.join(&r.file),
@@ -384,6 +410,7 @@ pub fn parse_camp(path: &Path, bytes: &[u8]) -> Result<Camp, FormatError> {
             athlete: r.athlete.clone(),
             jump: r.jump,
             ski: r.ski.clone(),
+            axes,
             line,
         });
     }

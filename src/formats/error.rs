@@ -175,6 +175,15 @@ pub enum FormatError {
         windows: usize,
     },
 
+    /// A jump's sensor does not turn and read gravity as the ski does on the hill.
+    #[error("{}: columns `gyro_*`, `acc_*`, `mag_*`: {seen}: {verdict}", .path.display())]
+    Mounting {
+        path: PathBuf,
+        /// The pitch-up and the in-run's gravity as read, against the hill's.
+        seen: String,
+        verdict: String,
+    },
+
     /// The gyro reads faster than any gyro can: a unit mistake.
     #[error(
         "{}: columns `gyro_x,gyro_y,gyro_z`: {share:.1} % of the samples turn faster than \

@@ -19,6 +19,7 @@ pub mod camp;
 mod error;
 pub mod field;
 pub mod hill;
+pub mod mounting;
 pub mod noise;
 pub mod output;
 pub mod phases;

@@ -217,12 +217,125 @@ impl FromStr for AccUnit {
     }
 }
 
-/// Units of a recording file.
+/// One of the file's axes, possibly negated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SignedAxis {
+    /// 0, 1, 2 for x, y, z.
+    pub index: usize,
+    pub negative: bool,
+}
+
+impl SignedAxis {
+    /// `−y` and the like (the minus sign of prose; [`Axes`] also reads `-`).
+    pub fn name(self) -> String {
+        let sign = if self.negative { "−" } else { "" };
+        format!("{sign}{}", ["x", "y", "z"][self.index])
+    }
+
+    fn of(self, v: [f64; 3]) -> f64 {
+        if self.negative {
+            -v[self.index]
+        } else {
+            v[self.index]
+        }
+    }
+}
+
+/// The body's x, y, z as the file's axes (`--axes -y,x,z` for a sensor turned by 90° about
+/// z on the ski), the same for the gyro, the accelerometer and the magnetometer. Only
+/// rotations: a mirrored assignment would make the body's frame left-handed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Axes(pub [SignedAxis; 3]);
+
+impl Default for Axes {
+    fn default() -> Self {
+        Axes([0, 1, 2].map(|index| SignedAxis {
+            index,
+            negative: false,
+        }))
+    }
+}
+
+impl Axes {
+    /// A reading in the file's axes, in the body's.
+    pub fn apply(&self, v: [f64; 3]) -> [f64; 3] {
+        self.0.map(|a| a.of(v))
+    }
+
+    /// The body's axes as the file's when these are read with `self` and then `later`.
+    pub fn then(&self, later: &Axes) -> Axes {
+        Axes(later.0.map(|a| {
+            let inner = self.0[a.index];
+            SignedAxis {
+                index: inner.index,
+                negative: inner.negative != a.negative,
+            }
+        }))
+    }
+
+    /// The spelling `--axes` accepts: `-y,x,z`.
+    pub fn name(&self) -> String {
+        self.0.map(|a| a.name().replace('−', "-")).join(",")
+    }
+}
+
+impl FromStr for Axes {
+    type Err = FormatError;
+    fn from_str(s: &str) -> Result<Self, FormatError> {
+        let invalid = |why: &str| FormatError::InvalidValue {
+            value: s.to_string(),
+            message: format!(
+                "{why}; expected the body's x, y, z as the file's axes, each once, signed where \
+                 reversed: `x,y,z`, or `-y,x,z` for a sensor turned by 90° about z"
+            ),
+        };
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        if parts.len() != 3 {
+            return Err(invalid("not three axes"));
+        }
+        let mut axes = [SignedAxis {
+            index: 0,
+            negative: false,
+        }; 3];
+        for (slot, part) in axes.iter_mut().zip(&parts) {
+            let (negative, name) = match part.strip_prefix(['-', '−']) {
+                Some(rest) => (true, rest),
+                None => (false, *part),
+            };
+            let index = match name {
+                "x" => 0,
+                "y" => 1,
+                "z" => 2,
+                _ => return Err(invalid(&format!("`{part}` is not an axis"))),
+            };
+            *slot = SignedAxis { index, negative };
+        }
+        let mut seen = [false; 3];
+        for a in &axes {
+            if std::mem::replace(&mut seen[a.index], true) {
+                return Err(invalid("an axis named twice"));
+            }
+        }
+        // The determinant of a signed permutation: the permutation's parity times the signs.
+        let [a, b, c] = axes.map(|a| a.index);
+        let even = [(0, 1, 2), (1, 2, 0), (2, 0, 1)].contains(&(a, b, c));
+        let flips = axes.iter().filter(|a| a.negative).count();
+        if even != (flips % 2 == 0) {
+            return Err(invalid(
+                "a mirror, not a rotation (negate one axis more or one less)",
+            ));
+        }
+        Ok(Axes(axes))
+    }
+}
+
+/// How a recording file's columns are read: their units, and the body's axes among them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Units {
     pub gyro: GyroUnit,
     pub acc: AccUnit,
     pub mag: MagUnit,
+    pub axes: Axes,
 }
 
 /// `--max-gap` (and the camp's `max_gap`): finite, not negative, at most [`MAX_GAP_LIMIT_S`].
@@ -285,12 +398,13 @@ pub fn parse_recording_with_gaps(
             }
         };
         rec.time.push(v[0]);
+        let axes = &units.axes;
         rec.gyro
-            .push([converted(1, kg)?, converted(2, kg)?, converted(3, kg)?]);
+            .push(axes.apply([converted(1, kg)?, converted(2, kg)?, converted(3, kg)?]));
         rec.acc
-            .push([converted(4, ka)?, converted(5, ka)?, converted(6, ka)?]);
+            .push(axes.apply([converted(4, ka)?, converted(5, ka)?, converted(6, ka)?]));
         rec.mag
-            .push([converted(7, km)?, converted(8, km)?, converted(9, km)?]);
+            .push(axes.apply([converted(7, km)?, converted(8, km)?, converted(9, km)?]));
         lines.push(line);
         Ok(())
     })?;
@@ -468,6 +582,7 @@ mod tests {
             gyro: "deg/s".parse().unwrap(),
             acc: "g".parse().unwrap(),
             mag: "nT".parse().unwrap(),
+            axes: Axes::default(),
         };
         let r = load_recording(&p, units).unwrap();
         let pi = std::f64::consts::PI;
@@ -498,6 +613,48 @@ mod tests {
         );
         let e = "rpm".parse::<GyroUnit>().unwrap_err().to_string();
         assert!(e.contains("rad/s or deg/s"), "{e}");
+    }
+
+    #[test]
+    fn axes_turn_all_three_sensors_and_only_rotations_are_accepted() {
+        let turned: Axes = "-y,x,z".parse().unwrap();
+        assert_eq!(turned.apply([1.0, 2.0, 3.0]), [-2.0, 1.0, 3.0]);
+        assert_eq!(turned.name(), "-y,x,z");
+        assert_eq!("−y, x, z".parse::<Axes>().unwrap(), turned);
+        // Read turned and then turned back: as the file is.
+        let back: Axes = "y,-x,z".parse().unwrap();
+        assert_eq!(turned.then(&back), Axes::default());
+        let v = [0.3, -1.2, 4.5];
+        let twice = turned.then(&turned);
+        assert_eq!(twice.apply(v), turned.apply(turned.apply(v)));
+        assert_eq!(twice.name(), "-x,-y,z");
+        for (bad, why) in [
+            ("x,y", "not three axes"),
+            ("x,y,w", "`w` is not an axis"),
+            ("x,x,z", "an axis named twice"),
+            ("-x,y,z", "a mirror, not a rotation"),
+            ("y,x,z", "a mirror, not a rotation"),
+        ] {
+            let e = bad.parse::<Axes>().unwrap_err().to_string();
+            assert!(
+                e.contains(why) && e.contains("`-y,x,z` for a sensor"),
+                "{bad}: {e}"
+            );
+        }
+        // Read at load, for every sensor.
+        let dir = testutil::dir();
+        let p = testutil::write(&dir, "rec.csv", &csv_text(60));
+        let plain = load_recording(&p, Units::default()).unwrap();
+        let units = Units {
+            axes: turned,
+            ..Units::default()
+        };
+        let read = load_recording(&p, units).unwrap();
+        for k in [0, 59] {
+            assert_eq!(read.gyro[k], turned.apply(plain.gyro[k]));
+            assert_eq!(read.acc[k], turned.apply(plain.acc[k]));
+            assert_eq!(read.mag[k], turned.apply(plain.mag[k]));
+        }
     }
 
     /// A value finite in the file can overflow in the conversion (1e307 gauss is 1e309 µT);

@@ -8,7 +8,7 @@ use telemark_estimator::estimate::{PerClass, Sensitivities};
 use super::{EstimateOptions, sensitivities_name};
 use crate::formats::provenance::{InputFile, Provenance};
 use crate::formats::read_bytes;
-use crate::formats::recording::{AccUnit, Units};
+use crate::formats::recording::{AccUnit, Axes, Units};
 use crate::formats::shown;
 
 /// The inputs of an estimate, read once: parsed and hashed from the same bytes.
@@ -72,7 +72,13 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
         hill,
         date,
         mag_ref_ned_ut,
-        units: Units { gyro, acc, mag },
+        units:
+            Units {
+                gyro,
+                acc,
+                mag,
+                axes,
+            },
         cost,
         sensitivities,
         bounds,
@@ -125,6 +131,9 @@ fn settings_record(opts: &EstimateOptions) -> serde_json::Value {
     // they existed still match.
     if *acc != AccUnit::default() {
         record["acc_unit"] = serde_json::json!(acc.name());
+    }
+    if *axes != Axes::default() {
+        record["axes"] = serde_json::json!(axes.name());
     }
     if *correlated_errors {
         record["correlated_errors"] = serde_json::json!(true);
