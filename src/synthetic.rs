@@ -229,6 +229,11 @@ fn truth_of(e: &SensorErrors, first_attitude: [f64; 3]) -> TrueParameters {
             }
         }
     }
+    if e.mounting != [0.0; 3] {
+        for (angle, v) in ["roll", "pitch", "yaw"].iter().zip(e.mounting) {
+            push(&format!("mount_{angle}"), "rad", v);
+        }
+    }
     TrueParameters { parameters }
 }
 
@@ -422,7 +427,12 @@ fn jump_config(side: Side, seed: u64, spec: &CampSpec, field: [f64; 3]) -> JumpC
     match spec.model.as_deref().and_then(telemark_models::by_name) {
         Some(model) => {
             let has = |stem: &str| model.parameters().iter().any(|p| p.name.starts_with(stem));
-            config.with_extra_errors(has("acc_bias_"), has("gyro_scale_"))
+            let config = config.with_extra_errors(has("acc_bias_"), has("gyro_scale_"));
+            if has("mount_") {
+                config.with_mounting_error()
+            } else {
+                config
+            }
         }
         None => config,
     }

@@ -17,7 +17,7 @@ mod plan;
 mod tests;
 mod transition;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use rand_distr::StandardNormal;
@@ -210,6 +210,10 @@ pub struct SensorErrors {
     pub acc_bias: [f64; 3],
     /// Gyro scale-factor errors, `u = (1 + s) ω + b` (the `ski_euler_gyro_scale` model's).
     pub gyro_scale: [f64; 3],
+    /// The sensor's mounting on the ski, z-y-x angles (roll, pitch, yaw) from the ski's axes to
+    /// the sensor's, rad (the `ski_euler_mounted` model's): the readings are the sensor's, the
+    /// truth the ski's.
+    pub mounting: [f64; 3],
 }
 
 /// Standard deviations of white measurement noise.
@@ -352,6 +356,21 @@ impl JumpConfig {
         self
     }
 
+    /// Turns the sensor on the ski as a sensor strapped on by hand: each angle of the mounting
+    /// 1-5° with a random sign, drawn from `seed` and the side on a stream of its own.
+    pub fn with_mounting_error(mut self) -> Self {
+        let mut rng = StdRng::seed_from_u64(stream(self.seed, MOUNTING_STREAM, self.side));
+        self.errors.mounting = [(); 3].map(|()| {
+            let magnitude = rng.random_range(1.0f64..5.0).to_radians();
+            if rng.random_bool(0.5) {
+                magnitude
+            } else {
+                -magnitude
+            }
+        });
+        self
+    }
+
     /// Checks every field; [`simulate`] calls this first.
     ///
     /// # Errors
@@ -409,6 +428,9 @@ impl JumpConfig {
             check("field_ned", v, v.is_finite(), "finite")?;
         }
         let e = &self.errors;
+        for v in e.mounting {
+            limit("errors.mounting", v, 90.0)?;
+        }
         for (name, values) in [
             ("errors.gyro_bias", e.gyro_bias),
             ("errors.mag_bias", e.mag_bias),
@@ -480,6 +502,7 @@ const NOISE_STREAM: u64 = 0xbb67_ae85_84ca_a73b;
 const ERROR_STREAM: u64 = 0x3c6e_f372_fe94_f82b;
 const EXTRA_ERROR_STREAM: u64 = 0x510e_527f_ade6_82d1;
 const RIGHT_STREAM: u64 = 0xa54f_f53a_5f1d_36f1;
+const MOUNTING_STREAM: u64 = 0x9b05_688c_2b3e_6c1f;
 /// Motion seed without jitter, so that the truth is the same for every seed.
 const FIXED_MOTION_SEED: u64 = 2018;
 
@@ -532,6 +555,9 @@ pub fn simulate(config: &JumpConfig) -> Result<SimulatedJump, ConfigError> {
         Vector3::from(z) * sigma
     };
     let mut glide = Glide::default();
+    let [roll, pitch, yaw] = e.mounting;
+    // M takes the sensor's axes to the ski's; the sensor reads Mᵀ of the ski's vectors.
+    let to_sensor = Rotation3::from_euler_angles(roll, pitch, yaw).inverse();
     let phases = plan.phases(config);
     let gyro_sigma = |t: f64| noise.gyro_in(phases.noise_class(t));
     let mut out = SimulatedJump {
@@ -554,13 +580,14 @@ pub fn simulate(config: &JumpConfig) -> Result<SimulatedJump, ConfigError> {
         let (force, on_snow) = glide.specific_force(&plan, t, dt, att[1], w, &m);
         let scaled = Vector3::from(e.gyro_scale)
             .add_scalar(1.0)
-            .component_mul(&Vector3::from(w));
+            .component_mul(&(to_sensor * Vector3::from(w)));
         let gyro = scaled + Vector3::from(e.gyro_bias) + normal3(gyro_sigma(t));
         let scale = Vector3::from(e.mag_scale).add_scalar(1.0);
-        let mag =
-            scale.component_mul(&(m * field_i)) + Vector3::from(e.mag_bias) + normal3(noise.mag);
+        let mag = scale.component_mul(&(to_sensor * (m * field_i)))
+            + Vector3::from(e.mag_bias)
+            + normal3(noise.mag);
         let vibration = normal3(noise.vibration);
-        let accel = force
+        let accel = to_sensor * force
             + normal3(noise.accel)
             + if on_snow { vibration } else { Vector3::zeros() }
             + Vector3::from(e.acc_bias);

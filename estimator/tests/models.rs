@@ -1,6 +1,7 @@
 //! The extended models against `ski_euler` on the same simulated recordings (issue #11):
 //! `ski_euler_acc` (the accelerometer read as gravity in the rest windows) and
-//! `ski_euler_gyro_scale` (gyro scale-factor errors).
+//! `ski_euler_gyro_scale` (gyro scale-factor errors), `ski_euler_mounted` (a sensor turned on
+//! the ski by a few degrees).
 //!
 //! `cargo test --release -p telemark-estimator --test models -- --nocapture`
 
@@ -13,7 +14,7 @@ use telemark_estimator::estimate::{
 };
 use telemark_estimator::sim::{Hill, JumpConfig, Side, SimulatedJump, simulate};
 use telemark_estimator::smoother::wrap_angle;
-use telemark_models::{Model, SkiEuler, SkiEulerAcc, SkiEulerGyroScale};
+use telemark_models::{Model, SkiEuler, SkiEulerAcc, SkiEulerGyroScale, SkiEulerMounted};
 
 fn hill(i: u64) -> Hill {
     let (gamma, alpha, azimuth) =
@@ -81,6 +82,9 @@ fn truth(jump: &SimulatedJump, setup: &Setup) -> Vec<f64> {
                 n if n.starts_with("mag_bias") => e.mag_bias[a],
                 n if n.starts_with("mag_scale") => e.mag_scale[a],
                 n if n.starts_with("acc_bias") => e.acc_bias[a],
+                "mount_roll" => e.mounting[0],
+                "mount_pitch" => e.mounting[1],
+                "mount_yaw" => e.mounting[2],
                 n => panic!("no truth for `{n}`"),
             }
         })
@@ -303,4 +307,79 @@ fn gyro_scale_factors_are_estimated_where_the_ski_turns() {
         mean_rms.1 < mean_rms.0,
         "the error after the turn is not smaller"
     );
+}
+
+/// A sensor strapped to the ski by hand is turned against the ski's axes by a few degrees, and
+/// the pseudo attitude (the ski's) and its readings (its own axes) then contradict each other:
+/// `ski_euler` follows both halfway, with errors many times its σ. `ski_euler_mounted` finds
+/// the three angles within their σ and the ski's attitude within 4 of its σ.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn a_sensor_turned_on_the_ski_by_a_few_degrees_is_found_in_its_mounting() {
+    println!(
+        "jump | mounting true ° / estimate ° ± σ ° (roll, pitch, yaw) | worst |z| | worst error / σ (ski_euler → mounted) | flight RMS ° (ski_euler → mounted)"
+    );
+    let turns = [
+        [2.0, -1.0, 4.0],
+        [-3.0, 1.5, -2.0],
+        [1.0, 2.0, 6.0],
+        [-1.5, -2.5, -5.0],
+        // Mounted as assumed: the three angles cost nothing.
+        [0.0, 0.0, 0.0],
+    ];
+    let mut flight_rms = (0.0, 0.0);
+    let mut worst_euler: f64 = 0.0;
+    let mut jumps = 0;
+    for (seed, turn) in (1..=5u64).zip(turns) {
+        for side in [Side::Left, Side::Right] {
+            let label = format!("seed {seed} {side:?}");
+            let mut c = JumpConfig::paper_like(side, seed);
+            c.hill = hill(seed);
+            c.errors.mounting = turn.map(f64::to_radians);
+            let j = simulate(&c).expect("valid config");
+            let (euler_setup, mounted_setup) = (setup(&SkiEuler, &j), setup(&SkiEulerMounted, &j));
+            let e = estimate::run(&SkiEuler, &euler_setup, &Settings::default()).unwrap();
+            let m = estimate::run(&SkiEulerMounted, &mounted_setup, &Settings::default()).unwrap();
+            assert!(m.converged, "{label}: {}", m.status);
+            let truth = truth(&j, &mounted_setup);
+            let z = check_parameters(&label, &m, &truth, mounted_setup.noise.first);
+            let (ratio_e, ratio_m) = (worst_ratio(&j, &e), worst_ratio(&j, &m));
+            assert!(ratio_m <= 4.0, "{label}: attitude error {ratio_m:.1} σ");
+            let flight = |t: f64| t >= j.phases.takeoff && t < j.phases.landing;
+            let (flight_e, flight_m) = (errors(&j, &e, flight), errors(&j, &m, flight));
+            if turn != [0.0; 3] {
+                worst_euler = worst_euler.max(ratio_e);
+                flight_rms.0 += flight_e.rms;
+                flight_rms.1 += flight_m.rms;
+                jumps += 1;
+            }
+            let angles: Vec<String> = ["mount_roll", "mount_pitch", "mount_yaw"]
+                .iter()
+                .map(|n| {
+                    let i = mounted_setup.index(n).unwrap();
+                    format!(
+                        "{:.1} / {:.2} ± {:.2}",
+                        truth[i].to_degrees(),
+                        m.theta[i].to_degrees(),
+                        m.sigma[i].unwrap().to_degrees()
+                    )
+                })
+                .collect();
+            println!(
+                "{label} | {} | {z:.2} | {ratio_e:.1} → {ratio_m:.1} | {:.2} → {:.2}",
+                angles.join(", "),
+                flight_e.rms.to_degrees(),
+                flight_m.rms.to_degrees()
+            );
+        }
+    }
+    println!(
+        "{jumps} turned jumps: worst error of ski_euler {worst_euler:.1} σ; flight RMS {:.2}° → \
+         {:.2}° (mean)",
+        flight_rms.0.to_degrees() / jumps as f64,
+        flight_rms.1.to_degrees() / jumps as f64
+    );
+    // ski_euler cannot explain a turned sensor; the mounted model does.
+    assert!(worst_euler > 4.0, "ski_euler within its σ: {worst_euler}");
+    assert!(flight_rms.1 < 0.5 * flight_rms.0, "flight {flight_rms:?}");
 }
