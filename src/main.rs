@@ -582,7 +582,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let hill = resolve_hill(&hill)?;
             let rec = recording::load_recording(&recording, units)?;
-            let jumps = detect_jumps(&rec, &hill)?;
+            let jumps = detect_jumps(&rec, &hill, &units.axes)?;
             let several = jumps.len() > 1;
             for (i, jump) in jumps.iter().enumerate() {
                 let which = if several {

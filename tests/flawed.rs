@@ -222,8 +222,8 @@ fn a_camp_bridges_longer_gaps_with_its_max_gap() {
 
 /// A sensor turned by 90° about z on the ski (its x along the ski's right): before the
 /// mounting check it was fitted and reported `ok` with its attitude 93° off. Now it is refused
-/// with the `--axes` that reads it, which gives the estimate of the sensor mounted as assumed,
-/// on the command line and as a camp entry's `axes`.
+/// with the `--axes` that reads it (with phases given or detected), which gives the estimate of
+/// the sensor mounted as assumed, on the command line and as a camp entry's `axes`.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "three full estimates: run in release")]
 fn a_sensor_turned_on_the_ski_is_refused_and_read_with_its_axes() {
@@ -258,6 +258,27 @@ fn a_sensor_turned_on_the_ski_is_refused_and_read_with_its_axes() {
         "{err}"
     );
     assert!(!out.join("params.json").exists());
+    // Without its phases file, the detector finds no jump as it is, and one turned.
+    let o = telemark(&[
+        "estimate",
+        s(&rec),
+        "--hill",
+        s(&camp.join("hill.toml")),
+        "--date",
+        "2026-01-15",
+        "--out",
+        s(&out),
+    ]);
+    let err = stderr(&o);
+    assert!(
+        !o.status.success()
+            && err.contains("no ski jump found")
+            && err.ends_with(
+                "; read with --axes -y,x,z the detector finds a jump: the sensor looks turned on \
+                 the ski\n"
+            ),
+        "{err}"
+    );
     let o = estimate(&camp, &out, &["--axes", "-y,x,z"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let attitude = |d: &Path| std::fs::read_to_string(d.join("attitude.csv")).expect("attitude");

@@ -366,7 +366,7 @@ fn detect_phases<'py>(
                 Recording::File(path) => load_recording(path, units)?,
                 Recording::Table { label, csv } => parse_recording(label, csv, units)?,
             };
-            let jumps = commands::detect_jumps(&rec, &hill)?;
+            let jumps = commands::detect_jumps(&rec, &hill, &units.axes)?;
             jumps
                 .into_iter()
                 .map(|j| {

@@ -14,7 +14,6 @@ use super::estimate::{
 };
 use crate::formats::camp::{Camp, CampRecording, load_camp};
 use crate::formats::output::{Status, SummaryRow, write_summary};
-use crate::formats::recording::Units;
 
 mod resume;
 
@@ -252,18 +251,14 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
                 let dir = out.join(&r.id);
                 // An entry's own axes, for a sensor mounted unlike the camp's others.
                 let own;
-                let estimate_opts = match r.axes {
-                    Some(axes) => {
-                        own = EstimateOptions {
-                            units: Units {
-                                axes,
-                                ..estimate_opts.units
-                            },
-                            ..estimate_opts.clone()
-                        };
-                        &own
-                    }
-                    None => &estimate_opts,
+                let estimate_opts = if r.axes.is_some() {
+                    own = EstimateOptions {
+                        units: camp.units_of(r),
+                        ..estimate_opts.clone()
+                    };
+                    &own
+                } else {
+                    &estimate_opts
                 };
                 let resumed = opts.resume.then(|| {
                     let current = read_sources(&r.file, r.phases.as_deref(), estimate_opts);

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use rayon::prelude::*;
-use telemark_estimator::detect::{DetectSettings, split_jumps};
+use telemark_estimator::detect::{DetectError, DetectSettings, split_jumps};
 use telemark_estimator::estimate::{
     self as est, ClassConsistency, CostMode, HillGeometry, MlEstimate, NoiseSettings,
     Sensitivities, Settings, TrackRest,
@@ -23,7 +23,7 @@ use crate::formats::output::{
 use crate::formats::phases::{Phases, parse_phases};
 use crate::formats::plausibility::{check_gyro_range, check_mag_axes, check_mag_norm};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{Recording, Units, parse_recording_with_gaps};
+use crate::formats::recording::{Axes, Recording, Units, parse_recording_with_gaps};
 use crate::formats::shown;
 
 mod params;
@@ -226,24 +226,77 @@ pub struct DetectedJump {
     pub notes: Vec<String>,
 }
 
+/// `rec` with its three sensors read in `axes`.
+fn turned_to(rec: &Recording, axes: &Axes) -> Recording {
+    let turn = |v: &[[f64; 3]]| v.iter().map(|&s| axes.apply(s)).collect();
+    Recording {
+        path: rec.path.clone(),
+        time: rec.time.clone(),
+        gyro: turn(&rec.gyro),
+        acc: turn(&rec.acc),
+        mag: turn(&rec.mag),
+    }
+}
+
 /// The jumps found in the recording itself (no phases file given), each with its phases as a
 /// phases file would give them. A recording of one jump gives one; a session recording (the
 /// sensor left running through several jumps) is split into its jumps. A doubtful detection is
-/// an error that asks for a phases file.
-pub fn detect_jumps(rec: &Recording, hill: &Hill) -> Result<Vec<DetectedJump>> {
+/// an error that asks for a phases file. Where no jump is found, the sensor may be turned on
+/// the ski: the error names the `--axes` (composed with `read_with`, those `rec` was read with)
+/// with which one is.
+pub fn detect_jumps(rec: &Recording, hill: &Hill, read_with: &Axes) -> Result<Vec<DetectedJump>> {
     let geometry = HillGeometry {
         gamma: hill.inrun_angle_deg.to_radians(),
         alpha: hill.takeoff_angle_deg.to_radians(),
     };
-    let segments = split_jumps(
-        &rec.time,
-        &rec.gyro,
-        &rec.acc,
-        &rec.mag,
-        geometry,
-        &DetectSettings::default(),
-    )
-    .map_err(|e| anyhow!("{}: automatic phase detection: {e}", rec.path.display()))?;
+    let split = |rec: &Recording| {
+        split_jumps(
+            &rec.time,
+            &rec.gyro,
+            &rec.acc,
+            &rec.mag,
+            geometry,
+            &DetectSettings::default(),
+        )
+    };
+    let angles = (geometry.gamma, geometry.alpha);
+    // Read turned, the detector finds a jump and the sensor is in the ski's axes there.
+    let in_skis_axes = |axes: &Axes| {
+        let turned = turned_to(rec, axes);
+        let Ok(segments) = split(&turned) else {
+            return false;
+        };
+        segments.iter().all(|s| {
+            let phases = Phases::from(&est::Phases::from_times(
+                &s.detection.phases,
+                TrackRest::WindowEndingAtInrun,
+            ));
+            check_mounting(&turned, &phases, angles, &Axes::default()).is_ok()
+        })
+    };
+    let segments = split(rec).map_err(|e| {
+        let turned: Vec<String> = match e {
+            DetectError::NoJump(_) => Axes::rotations()
+                .skip(1)
+                .filter(in_skis_axes)
+                .map(|axes| read_with.then(&axes).name())
+                .collect(),
+            _ => Vec::new(),
+        };
+        let hint = if turned.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; read with --axes {} the detector finds a jump: the sensor looks turned on the \
+                 ski",
+                turned.join(" or ")
+            )
+        };
+        anyhow!(
+            "{}: automatic phase detection: {e}{hint}",
+            rec.path.display()
+        )
+    })?;
     let count = segments.len();
     Ok(segments
         .into_iter()
@@ -414,7 +467,7 @@ pub fn estimate_sources(
                 notes,
             }]
         }
-        _ => detect_jumps(&rec, &opts.hill)?,
+        _ => detect_jumps(&rec, &opts.hill, &opts.units.axes)?,
     };
     let count = jumps.len();
     let provenance = |number: usize, jump: &DetectedJump| Provenance {

@@ -83,6 +83,16 @@ pub struct Defaults {
     pub correlated_errors: bool,
 }
 
+impl Camp {
+    /// How `entry`'s file is read: the camp's units, and the entry's own axes where it has them.
+    pub fn units_of(&self, entry: &CampRecording) -> Units {
+        Units {
+            axes: entry.axes.unwrap_or(self.defaults.units.axes),
+            ..self.defaults.units
+        }
+    }
+}
+
 /// One `[[recording]]` entry.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CampRecording {

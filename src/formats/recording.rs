@@ -273,6 +273,27 @@ impl Axes {
         }))
     }
 
+    /// The 24 rotations among the axes, `x,y,z` first.
+    pub fn rotations() -> impl Iterator<Item = Axes> {
+        const PERMUTATIONS: [[usize; 3]; 6] = [
+            [0, 1, 2],
+            [1, 2, 0],
+            [2, 0, 1],
+            [0, 2, 1],
+            [2, 1, 0],
+            [1, 0, 2],
+        ];
+        PERMUTATIONS.into_iter().flat_map(|p| {
+            (0..8u8).filter_map(move |signs| {
+                let axes = [0, 1, 2].map(|i| SignedAxis {
+                    index: p[i],
+                    negative: signs >> i & 1 == 1,
+                });
+                is_rotation(&axes).then_some(Axes(axes))
+            })
+        })
+    }
+
     /// The spelling `--axes` accepts: `-y,x,z`.
     pub fn name(&self) -> String {
         self.0.map(|a| a.name().replace('−', "-")).join(",")
@@ -316,17 +337,22 @@ impl FromStr for Axes {
                 return Err(invalid("an axis named twice"));
             }
         }
-        // The determinant of a signed permutation: the permutation's parity times the signs.
-        let [a, b, c] = axes.map(|a| a.index);
-        let even = [(0, 1, 2), (1, 2, 0), (2, 0, 1)].contains(&(a, b, c));
-        let flips = axes.iter().filter(|a| a.negative).count();
-        if even != (flips % 2 == 0) {
+        if !is_rotation(&axes) {
             return Err(invalid(
                 "a mirror, not a rotation (negate one axis more or one less)",
             ));
         }
         Ok(Axes(axes))
     }
+}
+
+/// Whether a signed permutation of the axes (each once) is a rotation: its determinant, the
+/// permutation's parity times the signs, is +1.
+fn is_rotation(axes: &[SignedAxis; 3]) -> bool {
+    let [a, b, c] = axes.map(|a| a.index);
+    let even = [(0, 1, 2), (1, 2, 0), (2, 0, 1)].contains(&(a, b, c));
+    let flips = axes.iter().filter(|a| a.negative).count();
+    even == (flips % 2 == 0)
 }
 
 /// How a recording file's columns are read: their units, and the body's axes among them.
@@ -628,6 +654,17 @@ mod tests {
         let twice = turned.then(&turned);
         assert_eq!(twice.apply(v), turned.apply(turned.apply(v)));
         assert_eq!(twice.name(), "-x,-y,z");
+        let all: Vec<Axes> = Axes::rotations().collect();
+        assert_eq!(all.len(), 24);
+        assert_eq!(all[0], Axes::default());
+        for (i, a) in all.iter().enumerate() {
+            assert_eq!(
+                a.name().parse::<Axes>().unwrap(),
+                *a,
+                "a rotation reads back"
+            );
+            assert!(!all[..i].contains(a), "{} twice", a.name());
+        }
         for (bad, why) in [
             ("x,y", "not three axes"),
             ("x,y,w", "`w` is not an axis"),

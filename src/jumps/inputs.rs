@@ -9,7 +9,6 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, anyhow, bail};
 
 use crate::formats::camp::{Camp, CampRecording};
-use crate::formats::hill::Hill;
 use crate::formats::output::load_params;
 use crate::formats::phases::load_phases;
 use crate::formats::recording::load_recording;
@@ -288,7 +287,7 @@ pub fn flight_times(e: &Estimate, camp: &Camp) -> Result<(FlightTimes, Option<St
             None,
         ));
     }
-    let landing = detected_landing(&e.entry.file, takeoff, &camp.hill, camp);
+    let landing = detected_landing(&e.entry, takeoff, camp);
     Ok(match landing {
         Ok(l) => (
             FlightTimes {
@@ -308,14 +307,11 @@ pub fn flight_times(e: &Estimate, camp: &Camp) -> Result<(FlightTimes, Option<St
 }
 
 /// The landing the detector finds after `takeoff` in the recording.
-fn detected_landing(
-    recording: &Path,
-    takeoff: f64,
-    hill: &Hill,
-    camp: &Camp,
-) -> Result<f64, String> {
-    let rec = load_recording(recording, camp.defaults.units).map_err(|e| e.to_string())?;
-    let jumps = crate::commands::detect_jumps(&rec, hill).map_err(|e| format!("{e:#}"))?;
+fn detected_landing(entry: &CampRecording, takeoff: f64, camp: &Camp) -> Result<f64, String> {
+    let units = camp.units_of(entry);
+    let rec = load_recording(&entry.file, units).map_err(|e| e.to_string())?;
+    let jumps = crate::commands::detect_jumps(&rec, &camp.hill, &units.axes)
+        .map_err(|e| format!("{e:#}"))?;
     jumps
         .iter()
         .find(|j| (j.phases.takeoff - takeoff).abs() < 0.05)
@@ -324,7 +320,7 @@ fn detected_landing(
         .ok_or_else(|| {
             format!(
                 "{}: no landing detected after the take-off at {takeoff:.2} s",
-                recording.display()
+                entry.file.display()
             )
         })
 }
