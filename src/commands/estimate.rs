@@ -13,6 +13,7 @@ use telemark_estimator::estimate::{
 use telemark_estimator::lm::IterationRecord;
 use telemark_models::Model;
 
+use crate::formats::FormatError;
 use crate::formats::field::{Date, reference_field};
 use crate::formats::hill::Hill;
 use crate::formats::mounting::check_mounting;
@@ -530,6 +531,71 @@ pub fn estimate_sources(
     Ok(Outcome::Session(outcomes))
 }
 
+/// The checks of what a jump's sensors read against what they can read, per jump, so that a
+/// magnetic disturbance during one jump of a session fails only that one.
+fn check_sensors(
+    rec: &Recording,
+    phases: &Phases,
+    field: [f64; 3],
+    geometry: &HillGeometry,
+    opts: &EstimateOptions,
+) -> Result<(), FormatError> {
+    let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
+    check_mag_norm(rec, opts.units.mag, norm)?;
+    check_gyro_range(rec, opts.units.gyro)?;
+    check_mag_axes(rec)?;
+    check_mounting(
+        rec,
+        phases,
+        (geometry.gamma, geometry.alpha),
+        &opts.units.axes,
+    )
+}
+
+/// Adds to `params` what the model estimates beyond the paper's 12, the noise it used and the
+/// robustness reports; returns the noise columns of the summary.
+fn add_model_parameters(
+    model: &dyn Model,
+    r: &est::MlEstimate,
+    params: &mut Params,
+) -> [NoiseValue; 8] {
+    params.parameters.extend(other_parameters(r));
+    let noise = noise_columns(r);
+    params.noise_used = NOISE_COLUMNS
+        .iter()
+        .zip(&noise)
+        .map(|(name, n)| Parameter {
+            name: (*name).to_owned(),
+            unit: noise_unit(name).to_owned(),
+            value: n.value.unwrap_or(f64::NAN),
+            std: n.std,
+            rel_std: n.rel_std,
+        })
+        .collect();
+    robustness_reports(model, r, params);
+    noise
+}
+
+/// The report's title: the file, the jump of a session, the hill and the cost.
+fn report_title(
+    recording: &Path,
+    jump: Option<&str>,
+    opts: &EstimateOptions,
+    status: Status,
+) -> String {
+    format!(
+        "{}{} on {} ({}, {})",
+        recording
+            .file_name()
+            .map_or_else(String::new, |f| f.to_string_lossy().into_owned()),
+        jump.map_or_else(String::new, |j| format!(", {j}")),
+        // The hill's name without its parenthesised remarks, to keep the title short.
+        opts.hill.name.split(" (").next().unwrap_or_default(),
+        opts.cost.name(),
+        status.as_str()
+    )
+}
+
 /// Estimates one jump: `rec` holds its samples (a whole recording, or a slice of a session on
 /// the session's time axis) and `phases` its phases; writes the three outputs into `out_dir`.
 /// `jump` (`jump 2 of 3`) goes into the report's title.
@@ -546,24 +612,15 @@ fn estimate_jump(
     provenance: Provenance,
 ) -> Result<Estimated> {
     let recording = rec.path.as_path();
-    // Per jump, so that a magnetic disturbance during one jump of a session fails only that one.
-    let norm = field.iter().map(|v| v * v).sum::<f64>().sqrt();
-    check_mag_norm(rec, opts.units.mag, norm)?;
-    check_gyro_range(rec, opts.units.gyro)?;
-    check_mag_axes(rec)?;
-    let hill_angles = (
-        opts.hill.inrun_angle_deg.to_radians(),
-        opts.hill.takeoff_angle_deg.to_radians(),
-    );
-    check_mounting(rec, phases, hill_angles, &opts.units.axes)?;
-
-    let input = channels(rec);
-    let angles = super::orientation::check_model(model, &input, recording)?;
-    let est_phases = est::Phases::from(phases);
     let geometry = HillGeometry {
         gamma: opts.hill.inrun_angle_deg.to_radians(),
         alpha: opts.hill.takeoff_angle_deg.to_radians(),
     };
+    check_sensors(rec, phases, field, &geometry, opts)?;
+
+    let input = channels(rec);
+    let angles = super::orientation::check_model(model, &input, recording)?;
+    let est_phases = est::Phases::from(phases);
     let constants = reference_constants(model, field);
     let settings = jump_settings(opts);
     let r = est::estimate(model, &input, &est_phases, &geometry, &constants, &settings)
@@ -577,21 +634,7 @@ fn estimate_jump(
     };
     let verdict = merge_warnings(&mut warnings, &r);
     let mut params = params_json(&r, opts, &values, &std, &rel_std, &warnings, verdict);
-    params.parameters.extend(other_parameters(&r));
-    let noise = noise_columns(&r);
-    params.noise_used = NOISE_COLUMNS
-        .iter()
-        .zip(&noise)
-        .map(|(name, n)| Parameter {
-            name: (*name).to_owned(),
-            unit: noise_unit(name).to_owned(),
-            value: n.value.unwrap_or(f64::NAN),
-            std: n.std,
-            rel_std: n.rel_std,
-        })
-        .collect();
-
-    robustness_reports(model, &r, &mut params);
+    let noise = add_model_parameters(model, &r, &mut params);
 
     let Attitude {
         recorded,
@@ -625,17 +668,7 @@ fn estimate_jump(
             .map(|((n, _), s)| ((*n).to_owned(), *s))
             .collect(),
         noise: report_inputs::noise(&r, &params, opts),
-        title: format!(
-            "{}{} on {} ({}, {})",
-            recording
-                .file_name()
-                .map_or_else(String::new, |f| f.to_string_lossy().into_owned()),
-            jump.map_or_else(String::new, |j| format!(", {j}")),
-            // The hill's name without its parenthesised remarks, to keep the title short.
-            opts.hill.name.split(" (").next().unwrap_or_default(),
-            opts.cost.name(),
-            status.as_str()
-        ),
+        title: report_title(recording, jump, opts, status),
     };
     write_outputs(out_dir, &report, &rows, &mut params, provenance)?;
 
