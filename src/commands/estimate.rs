@@ -1,14 +1,12 @@
 //! `telemark estimate`: one recording, its phases and the hill → attitude, sensor errors, report.
 
-use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
 use rayon::prelude::*;
-use telemark_estimator::detect::{DetectError, DetectSettings, split_jumps};
 use telemark_estimator::estimate::{
     self as est, ClassConsistency, CostMode, HillGeometry, MlEstimate, NoiseSettings,
-    Sensitivities, Settings, TrackRest,
+    Sensitivities, Settings,
 };
 use telemark_estimator::lm::IterationRecord;
 use telemark_models::Model;
@@ -24,9 +22,10 @@ use crate::formats::output::{
 use crate::formats::phases::{Phases, parse_phases};
 use crate::formats::plausibility::{check_gyro_range, check_mag_axes, check_mag_norm};
 use crate::formats::provenance::{JumpOf, OutputFile, Provenance};
-use crate::formats::recording::{Axes, Recording, Units, parse_recording_with_gaps};
+use crate::formats::recording::{Recording, Units, parse_recording_with_gaps};
 use crate::formats::shown;
 
+mod detection;
 mod params;
 pub(crate) mod report_inputs;
 pub(crate) use params::{
@@ -36,6 +35,8 @@ use params::{noise_columns, noise_unit, other_parameters, params_json, the_twelv
 mod sources;
 mod words;
 
+use detection::detect_landing;
+pub use detection::{DetectedJump, detect_jumps};
 use sources::truth_path;
 pub use sources::{Sources, read_sources, sources_with};
 use words::{step_outcome, verdict};
@@ -213,159 +214,6 @@ pub(super) fn log_line(names: &[String], rec: &IterationRecord) -> String {
             format!(", at bounds: {}", active.join(" "))
         }
     )
-}
-
-/// One jump found in a recording by the phase detector.
-#[derive(Debug, Clone)]
-pub struct DetectedJump {
-    /// Its samples in the recording: all of it for a recording of one jump; for a session, from
-    /// the jump's start stillness to the next jump's (see `split_jumps`).
-    pub samples: Range<usize>,
-    /// As a phases file would give them, on the recording's time axis.
-    pub phases: Phases,
-    /// A line saying what was detected, then the detector's warnings.
-    pub notes: Vec<String>,
-}
-
-/// `rec` with its three sensors read in `axes`.
-fn turned_to(rec: &Recording, axes: &Axes) -> Recording {
-    let turn = |v: &[[f64; 3]]| v.iter().map(|&s| axes.apply(s)).collect();
-    Recording {
-        path: rec.path.clone(),
-        time: rec.time.clone(),
-        gyro: turn(&rec.gyro),
-        acc: turn(&rec.acc),
-        mag: turn(&rec.mag),
-    }
-}
-
-/// The jumps found in the recording itself (no phases file given), each with its phases as a
-/// phases file would give them. A recording of one jump gives one; a session recording (the
-/// sensor left running through several jumps) is split into its jumps. A doubtful detection is
-/// an error that asks for a phases file. Where no jump is found, the sensor may be turned on
-/// the ski: the error names the `--axes` (composed with `read_with`, those `rec` was read with)
-/// with which one is.
-pub fn detect_jumps(rec: &Recording, hill: &Hill, read_with: &Axes) -> Result<Vec<DetectedJump>> {
-    let geometry = HillGeometry {
-        gamma: hill.inrun_angle_deg.to_radians(),
-        alpha: hill.takeoff_angle_deg.to_radians(),
-    };
-    let split = |rec: &Recording| {
-        split_jumps(
-            &rec.time,
-            &rec.gyro,
-            &rec.acc,
-            &rec.mag,
-            geometry,
-            &DetectSettings::default(),
-        )
-    };
-    let angles = (geometry.gamma, geometry.alpha);
-    // Read turned, the detector finds a jump and the sensor is in the ski's axes there.
-    let in_skis_axes = |axes: &Axes| {
-        let turned = turned_to(rec, axes);
-        let Ok(segments) = split(&turned) else {
-            return false;
-        };
-        segments.iter().all(|s| {
-            let phases = Phases::from(&est::Phases::from_times(
-                &s.detection.phases,
-                TrackRest::WindowEndingAtInrun,
-            ));
-            check_mounting(&turned, &phases, angles, &Axes::default()).is_ok()
-        })
-    };
-    let segments = split(rec).map_err(|e| {
-        let turned: Vec<String> = match e {
-            DetectError::NoJump(_) => Axes::rotations()
-                .skip(1)
-                .filter(in_skis_axes)
-                .map(|axes| read_with.then(&axes).name())
-                .collect(),
-            _ => Vec::new(),
-        };
-        let hint = if turned.is_empty() {
-            String::new()
-        } else {
-            format!(
-                "; read with --axes {} the detector finds a jump: the sensor looks turned on the \
-                 ski",
-                turned.join(" or ")
-            )
-        };
-        anyhow!(
-            "{}: automatic phase detection: {e}{hint}",
-            rec.path.display()
-        )
-    })?;
-    let count = segments.len();
-    Ok(segments
-        .into_iter()
-        .map(|segment| {
-            let detection = segment.detection;
-            let phases = Phases::from(&est::Phases::from_times(
-                &detection.phases,
-                TrackRest::WindowEndingAtInrun,
-            ));
-            let what = if count == 1 {
-                "phases detected from the recording".to_owned()
-            } else {
-                format!(
-                    "phases detected in samples {}-{} ({:.2}-{:.2} s) of the recording",
-                    segment.samples.start,
-                    segment.samples.end - 1,
-                    rec.time[segment.samples.start],
-                    rec.time[segment.samples.end - 1]
-                )
-            };
-            let mut notes = vec![format!("no phases file: {what}: {}", detection.phases)];
-            notes.extend(detection.warnings.iter().map(ToString::to_string));
-            DetectedJump {
-                samples: segment.samples,
-                phases,
-                notes,
-            }
-        })
-        .collect())
-}
-
-/// Fills in the landing of phases from a file without one, from the detector when it finds
-/// the same take-off (within 0.2 s); says what was done.
-fn detect_landing(rec: &Recording, hill: &Hill, phases: &mut Phases) -> String {
-    let geometry = HillGeometry {
-        gamma: hill.inrun_angle_deg.to_radians(),
-        alpha: hill.takeoff_angle_deg.to_radians(),
-    };
-    let detected = telemark_estimator::detect::detect(
-        &rec.time,
-        &rec.gyro,
-        &rec.acc,
-        &rec.mag,
-        geometry,
-        &DetectSettings::default(),
-    );
-    let path = phases.source.path.display().to_string();
-    match detected {
-        Ok(d)
-            if (d.phases.takeoff - phases.takeoff).abs() <= 0.2
-                && d.phases.landing > phases.takeoff =>
-        {
-            phases.landing = Some(d.phases.landing);
-            format!(
-                "{path} has no landing: the landing was detected at {:.2} s",
-                d.phases.landing
-            )
-        }
-        Ok(d) => format!(
-            "{path} has no landing, and the detector's take-off ({:.2} s) is not the file's \
-             ({:.2} s): the flight and the ground after it share one noise class",
-            d.phases.takeoff, phases.takeoff
-        ),
-        Err(e) => format!(
-            "{path} has no landing, and none was detected ({e}): the flight and the ground \
-             after it share one noise class"
-        ),
-    }
 }
 
 /// What [`estimate_recording`] did.
