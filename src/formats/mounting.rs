@@ -86,10 +86,11 @@ pub fn check_mounting(
     let turned = turn.scaled_axis();
     let gravity = mean(&rec.acc, &inrun);
     let down = GRAVITY * gamma.cos();
+    // A logger without an accelerometer (zeros in its columns) leaves the pitch-up alone.
+    let gravity_read = gravity.norm() > MIN_SHARE * down;
     if turned.y > MIN_SHARE * pitch_up
         && turned.iamax() == 1
-        && gravity.z < -MIN_SHARE * down
-        && gravity.iamax() == 2
+        && (!gravity_read || (gravity.z < -MIN_SHARE * down && gravity.iamax() == 2))
     {
         return Ok(());
     }
@@ -293,6 +294,16 @@ mod tests {
         let (rec, mut phases) = ski([1, 2, 3]);
         phases.static_windows.clear();
         check_mounting(&rec, &phases, HILL, &Axes::default()).unwrap();
+    }
+
+    #[test]
+    fn without_an_accelerometer_the_pitch_up_alone_is_judged() {
+        for (turned, passes) in [([1, 2, 3], true), ([2, -1, 3], false)] {
+            let (mut rec, phases) = ski(turned);
+            rec.acc.fill([0.0; 3]);
+            let result = check_mounting(&rec, &phases, HILL, &Axes::default());
+            assert_eq!(result.is_ok(), passes, "{turned:?}: {result:?}");
+        }
     }
 
     #[test]
