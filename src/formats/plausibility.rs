@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::FormatError;
-use super::recording::{AccUnit, GyroUnit, MagUnit, Recording, STANDARD_GRAVITY};
+use super::recording::{AccUnit, Axes, GyroUnit, MagUnit, Recording, STANDARD_GRAVITY};
 
 /// Ratio of the magnetometer's median norm to the reference field beyond which (or below
 /// its inverse) the recording is rejected. Uncalibrated low-cost magnetometers (biases up
@@ -270,38 +270,20 @@ struct Turn {
 /// its columns named as `(mag_y, mag_x, −mag_z)`: the reading the magnetometer's x axis should
 /// have been first.
 fn signed_permutations() -> Vec<(String, Matrix3<f64>)> {
-    const NAMES: [&str; 3] = ["mag_x", "mag_y", "mag_z"];
-    let orders = [
-        [0, 1, 2],
-        [0, 2, 1],
-        [1, 0, 2],
-        [1, 2, 0],
-        [2, 0, 1],
-        [2, 1, 0],
-    ];
-    let mut out = Vec::new();
-    for order in orders {
-        for signs in 0..8u8 {
-            let negated = signs.count_ones() % 2 == 1;
-            let odd_order = matches!(order, [0, 2, 1] | [1, 0, 2] | [2, 1, 0]);
-            if (order == [0, 1, 2] && signs == 0) || negated != odd_order {
-                continue;
-            }
+    Axes::rotations()
+        .skip(1)
+        .map(|axes| {
             let mut p = Matrix3::zeros();
-            let mut names = Vec::new();
-            for (row, &col) in order.iter().enumerate() {
-                let sign = if signs >> row & 1 == 1 { -1.0 } else { 1.0 };
-                p[(row, col)] = sign;
-                names.push(format!(
-                    "{}{}",
-                    if sign < 0.0 { "−" } else { "" },
-                    NAMES[col]
-                ));
+            for (row, a) in axes.0.iter().enumerate() {
+                p[(row, a.index)] = if a.negative { -1.0 } else { 1.0 };
             }
-            out.push((format!("({})", names.join(", ")), p));
-        }
-    }
-    out
+            let names = axes.0.map(|a| {
+                let sign = if a.negative { "−" } else { "" };
+                format!("{sign}mag_{}", ["x", "y", "z"][a.index])
+            });
+            (format!("({})", names.join(", ")), p)
+        })
+        .collect()
 }
 
 #[cfg(test)]
