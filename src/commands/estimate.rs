@@ -460,10 +460,7 @@ fn estimate_jump(
     provenance: Provenance,
 ) -> Result<Estimated> {
     let recording = rec.path.as_path();
-    let geometry = HillGeometry {
-        gamma: opts.hill.inrun_angle_deg.to_radians(),
-        alpha: opts.hill.takeoff_angle_deg.to_radians(),
-    };
+    let geometry = opts.hill.geometry();
     check_sensors(rec, phases, field, &geometry, opts)?;
 
     let input = channels(rec);

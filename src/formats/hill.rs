@@ -24,6 +24,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
+use telemark_estimator::estimate::HillGeometry;
+
 use super::error::shown;
 use super::{FormatError, parse_toml, read_bytes, span_line, utf8_text};
 
@@ -44,6 +46,16 @@ pub struct Hill {
     pub inrun_angle_deg: f64,
     /// α: gradient of the take-off table.
     pub takeoff_angle_deg: f64,
+}
+
+impl Hill {
+    /// The in-run's and the take-off table's gradients, rad, as the estimator takes them.
+    pub fn geometry(&self) -> HillGeometry {
+        HillGeometry {
+            gamma: self.inrun_angle_deg.to_radians(),
+            alpha: self.takeoff_angle_deg.to_radians(),
+        }
+    }
 }
 
 /// The numeric fields of a hill, in the order of [`CatalogueHill::values`].

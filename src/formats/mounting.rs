@@ -256,28 +256,18 @@ mod tests {
                 "{turned:?}: {msg}"
             );
             // Read with the axes named, the recording passes.
-            let (mut rec, phases) = ski(turned);
+            let (rec, phases) = ski(turned);
             let named: Axes = option.parse().unwrap();
-            for v in [&mut rec.gyro, &mut rec.acc, &mut rec.mag] {
-                for s in v.iter_mut() {
-                    *s = named.apply(*s);
-                }
-            }
-            check_mounting(&rec, &phases, HILL, &named).unwrap();
+            check_mounting(&rec.turned(&named), &phases, HILL, &named).unwrap();
         }
     }
 
     #[test]
     fn the_axes_named_are_those_of_the_file_whatever_it_was_read_with() {
         // A sensor in the ski's axes read as if turned: the fix is to read it as it is.
-        let (mut rec, phases) = ski([1, 2, 3]);
+        let (rec, phases) = ski([1, 2, 3]);
         let wrong: Axes = "y,-x,z".parse().unwrap();
-        for v in [&mut rec.gyro, &mut rec.acc, &mut rec.mag] {
-            for s in v.iter_mut() {
-                *s = wrong.apply(*s);
-            }
-        }
-        let msg = check_mounting(&rec, &phases, HILL, &wrong)
+        let msg = check_mounting(&rec.turned(&wrong), &phases, HILL, &wrong)
             .unwrap_err()
             .to_string();
         assert!(msg.ends_with("use --axes x,y,z"), "{msg}");

@@ -64,6 +64,18 @@ pub struct Recording {
 }
 
 impl Recording {
+    /// The recording with its three sensors read in `axes` (see [`Axes::apply`]).
+    pub fn turned(&self, axes: &Axes) -> Recording {
+        let turn = |v: &[[f64; 3]]| v.iter().map(|&s| axes.apply(s)).collect();
+        Recording {
+            path: self.path.clone(),
+            time: self.time.clone(),
+            gyro: turn(&self.gyro),
+            acc: turn(&self.acc),
+            mag: turn(&self.mag),
+        }
+    }
+
     /// Samples `samples` of the recording (one jump of a longer one), on the recording's own
     /// time axis and under its path, so that outputs and messages still refer to the file.
     pub fn slice(&self, samples: std::ops::Range<usize>) -> Recording {

@@ -4,7 +4,9 @@
 use std::ops::Range;
 
 use anyhow::{Result, anyhow};
-use telemark_estimator::detect::{DetectError, DetectSettings, split_jumps};
+use telemark_estimator::detect::{
+    DetectError, DetectSettings, Detection, JumpSegment, split_jumps,
+};
 use telemark_estimator::estimate::{self as est, HillGeometry, TrackRest};
 
 use crate::formats::hill::Hill;
@@ -24,16 +26,43 @@ pub struct DetectedJump {
     pub notes: Vec<String>,
 }
 
-/// `rec` with its three sensors read in `axes`.
-fn turned_to(rec: &Recording, axes: &Axes) -> Recording {
-    let turn = |v: &[[f64; 3]]| v.iter().map(|&s| axes.apply(s)).collect();
-    Recording {
-        path: rec.path.clone(),
-        time: rec.time.clone(),
-        gyro: turn(&rec.gyro),
-        acc: turn(&rec.acc),
-        mag: turn(&rec.mag),
-    }
+/// The detector's jumps in `rec`.
+fn split(rec: &Recording, geometry: HillGeometry) -> Result<Vec<JumpSegment>, DetectError> {
+    split_jumps(
+        &rec.time,
+        &rec.gyro,
+        &rec.acc,
+        &rec.mag,
+        geometry,
+        &DetectSettings::default(),
+    )
+}
+
+/// A detection's phases as a phases file would give them.
+fn phases_of(detection: &Detection) -> Phases {
+    Phases::from(&est::Phases::from_times(
+        &detection.phases,
+        TrackRest::WindowEndingAtInrun,
+    ))
+}
+
+/// The `--axes` (composed with `read_with`) under which the detector finds jumps in `rec` and
+/// the sensor is in the ski's axes in each.
+fn axes_finding_jumps(rec: &Recording, geometry: HillGeometry, read_with: &Axes) -> Vec<String> {
+    let angles = (geometry.gamma, geometry.alpha);
+    Axes::rotations()
+        .skip(1)
+        .filter(|axes| {
+            let turned = rec.turned(axes);
+            split(&turned, geometry).is_ok_and(|segments| {
+                segments.iter().all(|s| {
+                    check_mounting(&turned, &phases_of(&s.detection), angles, &Axes::default())
+                        .is_ok()
+                })
+            })
+        })
+        .map(|axes| read_with.then(&axes).name())
+        .collect()
 }
 
 /// The jumps found in the recording itself (no phases file given), each with its phases as a
@@ -43,42 +72,10 @@ fn turned_to(rec: &Recording, axes: &Axes) -> Recording {
 /// the ski: the error names the `--axes` (composed with `read_with`, those `rec` was read with)
 /// with which one is.
 pub fn detect_jumps(rec: &Recording, hill: &Hill, read_with: &Axes) -> Result<Vec<DetectedJump>> {
-    let geometry = HillGeometry {
-        gamma: hill.inrun_angle_deg.to_radians(),
-        alpha: hill.takeoff_angle_deg.to_radians(),
-    };
-    let split = |rec: &Recording| {
-        split_jumps(
-            &rec.time,
-            &rec.gyro,
-            &rec.acc,
-            &rec.mag,
-            geometry,
-            &DetectSettings::default(),
-        )
-    };
-    let angles = (geometry.gamma, geometry.alpha);
-    // Read turned, the detector finds a jump and the sensor is in the ski's axes there.
-    let in_skis_axes = |axes: &Axes| {
-        let turned = turned_to(rec, axes);
-        let Ok(segments) = split(&turned) else {
-            return false;
-        };
-        segments.iter().all(|s| {
-            let phases = Phases::from(&est::Phases::from_times(
-                &s.detection.phases,
-                TrackRest::WindowEndingAtInrun,
-            ));
-            check_mounting(&turned, &phases, angles, &Axes::default()).is_ok()
-        })
-    };
-    let segments = split(rec).map_err(|e| {
-        let turned: Vec<String> = match e {
-            DetectError::NoJump(_) => Axes::rotations()
-                .skip(1)
-                .filter(in_skis_axes)
-                .map(|axes| read_with.then(&axes).name())
-                .collect(),
+    let geometry = hill.geometry();
+    let segments = split(rec, geometry).map_err(|e| {
+        let turned = match e {
+            DetectError::NoJump(_) => axes_finding_jumps(rec, geometry, read_with),
             _ => Vec::new(),
         };
         let hint = if turned.is_empty() {
@@ -100,10 +97,7 @@ pub fn detect_jumps(rec: &Recording, hill: &Hill, read_with: &Axes) -> Result<Ve
         .into_iter()
         .map(|segment| {
             let detection = segment.detection;
-            let phases = Phases::from(&est::Phases::from_times(
-                &detection.phases,
-                TrackRest::WindowEndingAtInrun,
-            ));
+            let phases = phases_of(&detection);
             let what = if count == 1 {
                 "phases detected from the recording".to_owned()
             } else {
@@ -129,10 +123,7 @@ pub fn detect_jumps(rec: &Recording, hill: &Hill, read_with: &Axes) -> Result<Ve
 /// Fills in the landing of phases from a file without one, from the detector when it finds
 /// the same take-off (within 0.2 s); says what was done.
 pub(super) fn detect_landing(rec: &Recording, hill: &Hill, phases: &mut Phases) -> String {
-    let geometry = HillGeometry {
-        gamma: hill.inrun_angle_deg.to_radians(),
-        alpha: hill.takeoff_angle_deg.to_radians(),
-    };
+    let geometry = hill.geometry();
     let detected = telemark_estimator::detect::detect(
         &rec.time,
         &rec.gyro,
