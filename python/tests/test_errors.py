@@ -85,25 +85,18 @@ def test_wrong_units(cli, left, table, camp, tmp_path):
     got = message(lambda: telemark.estimate(table, hill=camp.hill, date=DATE, mag_unit="nT"))
     assert got.startswith("DataFrame: columns `mag_x,mag_y,mag_z`: median norm"), got
     assert got.endswith("they look like uT given as nT; use --mag-unit uT"), got
-    # A unit telemark does not know: the CLI's message, before anything is read.
-    got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, gyro_unit="rpm"))
-    assert got == cli_message(
-        cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
-        "--gyro-unit", "rpm", "--out", tmp_path / "o",
-    )  # fmt: skip
-    assert "expected rad/s or deg/s" in got
-    got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, acc_unit="G"))
-    assert got == cli_message(
-        cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
-        "--acc-unit", "G", "--out", tmp_path / "o",
-    )  # fmt: skip
-    assert "expected m/s^2, g or mg" in got
-    got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, axes="y,x,z"))
-    assert got == cli_message(
-        cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
-        "--axes", "y,x,z", "--out", tmp_path / "o",
-    )  # fmt: skip
-    assert "a mirror, not a rotation" in got
+    # A unit or axes telemark does not take: the CLI's message, before anything is read.
+    for option, value, expected in [
+        ("gyro_unit", "rpm", "expected rad/s or deg/s"),
+        ("acc_unit", "G", "expected m/s^2, g or mg"),
+        ("axes", "y,x,z", "a mirror, not a rotation"),
+    ]:
+        got = message(lambda: telemark.estimate(left.recording, hill=camp.hill, date=DATE, **{option: value}))
+        assert got == cli_message(
+            cli, "estimate", left.recording, "--hill", camp.hill, "--date", DATE,
+            "--" + option.replace("_", "-"), value, "--out", tmp_path / "o",
+        )  # fmt: skip
+        assert expected in got, got
 
 
 def test_option_mistakes(left, camp):
