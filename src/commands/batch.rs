@@ -250,15 +250,9 @@ pub fn batch(manifest: &Path, out: &Path, opts: &BatchOptions) -> Result<BatchOu
                 let r = chosen[i];
                 let dir = out.join(&r.id);
                 // An entry's own axes, for a sensor mounted unlike the camp's others.
-                let own;
-                let estimate_opts = if r.axes.is_some() {
-                    own = EstimateOptions {
-                        units: camp.units_of(r),
-                        ..estimate_opts.clone()
-                    };
-                    &own
-                } else {
-                    &estimate_opts
+                let estimate_opts = &EstimateOptions {
+                    units: camp.units_of(r),
+                    ..estimate_opts.clone()
                 };
                 let resumed = opts.resume.then(|| {
                     let current = read_sources(&r.file, r.phases.as_deref(), estimate_opts);
