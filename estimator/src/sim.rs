@@ -299,6 +299,18 @@ impl Default for JumpConfig {
     }
 }
 
+/// Three sensor errors, one per axis: each a magnitude in `[lo, hi)` with a random sign.
+fn signed_draws(rng: &mut StdRng, lo: f64, hi: f64) -> [f64; 3] {
+    [(); 3].map(|()| {
+        let magnitude = rng.random_range(lo..hi);
+        if rng.random_bool(0.5) {
+            magnitude
+        } else {
+            -magnitude
+        }
+    })
+}
+
 impl JumpConfig {
     /// Uncalibrated low-cost sensors as met in practice: gyro biases of 10–15 °/s, magnetometer
     /// biases of 20–30 µT and scale errors of 5–10 %, each with a random sign, drawn from `seed`
@@ -306,17 +318,9 @@ impl JumpConfig {
     /// is also a different jump.
     pub fn paper_like(side: Side, seed: u64) -> Self {
         let mut rng = StdRng::seed_from_u64(stream(seed, ERROR_STREAM, side));
-        let mut draw = |lo: f64, hi: f64| {
-            let magnitude = rng.random_range(lo..hi);
-            if rng.random_bool(0.5) {
-                magnitude
-            } else {
-                -magnitude
-            }
-        };
-        let gyro_bias = [(); 3].map(|()| draw(10.0, 15.0).to_radians());
-        let mag_bias = [(); 3].map(|()| draw(20.0, 30.0));
-        let mag_scale = [(); 3].map(|()| draw(0.05, 0.10));
+        let gyro_bias = signed_draws(&mut rng, 10.0, 15.0).map(f64::to_radians);
+        let mag_bias = signed_draws(&mut rng, 20.0, 30.0);
+        let mag_scale = signed_draws(&mut rng, 0.05, 0.10);
         Self {
             errors: SensorErrors {
                 gyro_bias,
@@ -337,16 +341,8 @@ impl JumpConfig {
     /// random sign.
     pub fn with_extra_errors(mut self, acc: bool, gyro_scale: bool) -> Self {
         let mut rng = StdRng::seed_from_u64(stream(self.seed, EXTRA_ERROR_STREAM, self.side));
-        let mut draw = |lo: f64, hi: f64| {
-            let magnitude = rng.random_range(lo..hi);
-            if rng.random_bool(0.5) {
-                magnitude
-            } else {
-                -magnitude
-            }
-        };
-        let acc_bias = [(); 3].map(|()| draw(0.05, 0.3));
-        let scale = [(); 3].map(|()| draw(0.01, 0.03));
+        let acc_bias = signed_draws(&mut rng, 0.05, 0.3);
+        let scale = signed_draws(&mut rng, 0.01, 0.03);
         if acc {
             self.errors.acc_bias = acc_bias;
         }
@@ -360,14 +356,7 @@ impl JumpConfig {
     /// 1-5° with a random sign, drawn from `seed` and the side on a stream of its own.
     pub fn with_mounting_error(mut self) -> Self {
         let mut rng = StdRng::seed_from_u64(stream(self.seed, MOUNTING_STREAM, self.side));
-        self.errors.mounting = [(); 3].map(|()| {
-            let magnitude = rng.random_range(1.0f64..5.0).to_radians();
-            if rng.random_bool(0.5) {
-                magnitude
-            } else {
-                -magnitude
-            }
-        });
+        self.errors.mounting = signed_draws(&mut rng, 1.0, 5.0).map(f64::to_radians);
         self
     }
 
