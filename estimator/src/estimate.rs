@@ -400,7 +400,7 @@ pub struct Settings {
     /// Initial-guess overrides `(θ name, value)`.
     pub initial: Vec<(String, f64)>,
     /// Levenberg-Marquardt settings. Default: [`lm::Settings::default`] with at most 50
-    /// iterations and a relative cost tolerance of 1e-9.
+    /// iterations, a relative cost tolerance of 1e-9 and [`INITIAL_DAMPING`].
     pub lm: lm::Settings,
     pub cramer_rao: CramerRaoSettings,
     /// The longest gap that is bridged, s of missing time (see [`bridge`]). Default
@@ -411,6 +411,16 @@ pub struct Settings {
     /// its sampling error, which would only add that error to σ calibrated in simulation.
     pub correlated_errors: bool,
 }
+
+/// The estimates' initial Levenberg-Marquardt damping, relative to the information's diagonal:
+/// 1e-5 instead of the optimiser's general 1e-3, since the start is a calibration near the
+/// answer and a rejected step costs one smoother run while an accepted one also costs a
+/// sensitivity pass (three to four runs). With 1e-3 the damping held the steps short along the
+/// magnetometer's nearly degenerate bias-scale directions (correlations beyond 0.999): on the
+/// bench's jump the steps with the noise fixed had gain ratios of 0.98-1.0 while the damping
+/// fell by a third a step, five of them from the ellipsoid's calibration and four from the
+/// dead-reckoned one; with 1e-5, four and two.
+pub const INITIAL_DAMPING: f64 = 1e-5;
 
 /// The default of [`Settings::max_gap`], s: the longest gaps of the tests of issue 15, in which
 /// the bridged σ was measured honest (README, "Real recordings").
@@ -427,6 +437,7 @@ impl Default for Settings {
             lm: lm::Settings {
                 max_iterations: 50,
                 cost_tolerance: 1e-9,
+                initial_damping: INITIAL_DAMPING,
                 ..lm::Settings::default()
             },
             cramer_rao: CramerRaoSettings::default(),
