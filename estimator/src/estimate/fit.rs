@@ -17,6 +17,14 @@ use crate::lm;
 /// under Gauss-Newton, so the relative tolerance alone spends iterations on decreases of 1e-5.
 const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
 
+/// The first stage (noise fixed) stops at a decrease this small (a move of about 1.4 σ): its
+/// optimum is not the estimate, since freeing the noise moves the other parameters too, and the
+/// second stage's first step, made within the quadratic region, covers what is left. Converged
+/// to the full tolerance instead, the first stages of the README's camp (600 recordings) took
+/// 1 197 steps instead of 950 (each a sensitivity pass), the second stages as many, and every
+/// estimate was the same within 0.035 σ.
+const FIRST_STAGE_DECREASE_TOLERANCE: f64 = 1.0;
+
 /// The settings of the fits of `setup`.
 pub(super) fn fit_settings(setup: &Setup, settings: &Settings) -> Settings {
     let mut s = settings.clone();
@@ -134,7 +142,12 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
         } else {
             &fixed
         };
-        let (first, obj) = minimize(model, first_setup, &fixed.theta0, settings)?;
+        let mut first_settings = settings.clone();
+        first_settings.lm.decrease_tolerance = settings
+            .lm
+            .decrease_tolerance
+            .max(FIRST_STAGE_DECREASE_TOLERANCE);
+        let (first, obj) = minimize(model, first_setup, &fixed.theta0, &first_settings)?;
         let (first, flags, obj) =
             gate(model, &fixed, first, excluded.to_vec(), Some(obj), settings)?;
         let mut start = start.to_vec();
