@@ -184,12 +184,15 @@ fn a_camp_of_sixty_recordings_converges_to_the_usual_bars() {
 /// Issue 15: `simulate --athletes 10 --jumps 30 --seed 5`, `a07-j12-left` ended in a local
 /// minimum (cost 336 506, the innovations 45× their variance): the ellipsoid guess was refused
 /// and the fit from zero magnetometer errors settled where the gyro biases absorbed the misfit.
-/// Its first stage still stops there (cost above 3e5). Either the gating then sets aside the
-/// readings that fit worst and the refit without them finds the optimum, where nothing is
-/// flagged any more, or, where the gating does not get it out, the fit from the initial guess
-/// is reported as not explaining the data and a further start (the magnetometer calibrated on
-/// the attitude without it) finds the optimum. Which of the two happens turns on rounding: the
-/// estimator as of issue 16 takes the second way, where its earlier arithmetic took the first.
+/// Since stop 28 the initial guess is the magnetometer calibrated on the attitude without it,
+/// and the fit from there converges to the optimum at once. From the old start (the zeros,
+/// kept by a user's guess of one of them) the first stage still stops in the local minimum
+/// (cost above 3e5). Either the gating then sets aside the readings that fit worst and the
+/// refit without them finds the optimum, where nothing is flagged any more, or, where the
+/// gating does not get it out, the fit from the initial guess is reported as not explaining
+/// the data and a further start (that calibration) finds the optimum. Which of the two happens
+/// turns on rounding: the estimator as of issue 16 takes the second way, where its earlier
+/// arithmetic took the first.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "full estimates: run in release")]
 fn the_local_minimum_of_issue_15_is_left() {
@@ -197,6 +200,15 @@ fn the_local_minimum_of_issue_15_is_left() {
     let jump = sim::simulate(&config).unwrap();
     let flawed = sim::with_flaws(&jump, &Flaws::default());
     let r = estimate_flawed(&jump, &flawed, &Settings::default());
+    assert!(r.converged, "{:?}", r.warnings);
+    assert_eq!(r.starts.len(), 1, "{:?}", r.starts);
+    assert!(r.log.iter().all(|l| l.cost_before < 3e5), "{:?}", r.log);
+    assert!(r.cost < -2e4, "cost {}", r.cost);
+    let settings = Settings {
+        initial: vec![("mag_bias_x".into(), 0.0)],
+        ..Settings::default()
+    };
+    let r = estimate_flawed(&jump, &flawed, &settings);
     assert!(r.converged, "{:?}", r.warnings);
     assert!(r.disturbances.is_empty(), "{:?}", r.disturbances);
     let from_the_guess = &r.starts[0];

@@ -19,6 +19,9 @@
 use nalgebra::{Matrix6, Vector6};
 use telemark_models::{Model, Point};
 
+use super::objective::MlObjective;
+use super::{CostMode, Sensitivities, Setup};
+use crate::lm::Objective;
 use crate::smoother::Measurements;
 
 /// The outputs of a three-axis sensor of a constant reference vector and their calibration
@@ -219,7 +222,7 @@ fn reading(sensor: &VectorSensor, z: &Measurements, k: usize) -> Option<[f64; 3]
 /// ellipsoid fit was refused.
 pub(super) fn dead_reckoned_guess<M: Model + ?Sized>(
     model: &M,
-    setup: &super::Setup,
+    setup: &Setup,
     theta: &[f64],
     sensor: &VectorSensor,
     within: impl Fn(usize, f64) -> bool,
@@ -367,4 +370,51 @@ pub(super) fn sphere_guess(
         return Err("the fitted centre lies outside the biases' bounds".into());
     }
     Ok(b)
+}
+
+/// `setup`'s initial guess with its magnetometer calibrated on the attitude without it
+/// ([`dead_reckoned_guess`]), if that start has the lower exact negative log-likelihood, and
+/// `None` if it has not, cannot be made, or the user gave any of the sensor's six guesses
+/// (`user_guess(name)`).
+///
+/// The ellipsoid fit ([`ellipsoid_guess`]) determines an axis only as far as the sensor turned
+/// about the others, and a jump turns the ski mostly about y: on the bench's jump
+/// (`benches/estimate.rs`) its z bias was 27 µT from the estimate, and the fit spent five
+/// steps (each a sensitivity pass) walking along that valley. The dead-reckoned calibration
+/// needs no turning, since the in-run's pseudo attitude holds the attitude it reads the field
+/// along; the fit from it took two. Which start is nearer is decided by the cost (two smoother
+/// runs besides the one the calibration takes), not assumed: a recording whose gyro drifts
+/// far from the initial attitude keeps the ellipsoid's.
+pub(super) fn dead_reckoned_start<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    user_guess: impl Fn(&str) -> bool,
+) -> Option<Vec<f64>> {
+    let (nx, nu, np) = (model.nx(), model.nu(), model.np());
+    let theta0 = &setup.theta0;
+    let sensor = find_vector_sensor(
+        model,
+        &setup.inputs[..nu],
+        &theta0[nx..nx + np],
+        &setup.constants,
+    )?;
+    let parameters = || sensor.bias.iter().chain(&sensor.scale).map(|&j| nx + j);
+    if parameters().any(|i| user_guess(&setup.names[i])) {
+        return None;
+    }
+    let (lower, upper) = (&setup.bounds.lower, &setup.bounds.upper);
+    let within = |j: usize, v: f64| v >= lower[nx + j] && v <= upper[nx + j];
+    let (bias, scale) = dead_reckoned_guess(model, setup, theta0, &sensor, within).ok()?;
+    let mut start = theta0.clone();
+    for a in 0..3 {
+        start[nx + sensor.bias[a]] = bias[a];
+        start[nx + sensor.scale[a]] = scale[a];
+    }
+    let mut objective = MlObjective::new(model, setup, CostMode::Pem, Sensitivities::Analytic);
+    let mut cost = |theta: &[f64]| {
+        let Ok(e) = objective.evaluate(theta, false);
+        e.cost
+    };
+    let (before, after) = (cost(theta0), cost(&start));
+    (after < before || (before.is_nan() && after.is_finite())).then_some(start)
 }

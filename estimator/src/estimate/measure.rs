@@ -3,7 +3,7 @@
 use telemark_models::{Model, Observed, Point};
 
 use super::bridge::{BridgedRun, UnknownKind, bridge};
-use super::calibration::{ellipsoid_guess, find_vector_sensor};
+use super::calibration::{dead_reckoned_start, ellipsoid_guess, find_vector_sensor};
 use super::initial_states::{carried_back, states_at_rest, states_with_outputs};
 use super::noise::{self, NoiseData, NoiseMode, PSEUDO, classify};
 use super::{
@@ -322,6 +322,8 @@ struct Theta {
     lower: Vec<f64>,
     upper: Vec<f64>,
     guess: Vec<f64>,
+    /// Why the ellipsoid fit gave no calibration guess, if it gave none.
+    calibration_refused: Option<String>,
 }
 
 impl Theta {
@@ -353,6 +355,7 @@ fn states_and_parameters<M: Model + ?Sized>(
         lower: Vec::new(),
         upper: Vec::new(),
         guess: Vec::new(),
+        calibration_refused: None,
     };
     let t0 = recording.time[0];
     let starts_on_ramp = t0 >= phases.inrun_start && t0 < phases.transition_start;
@@ -429,13 +432,13 @@ fn states_and_parameters<M: Model + ?Sized>(
                     guess[nx + sensor.scale[a]] = scale[a];
                 }
             }
-            Err(why) => warnings.push(format!(
-                "no calibration guess from the readings of {}, {}, {} ({why}): their biases and \
-                 scale factors start at the definition's initial values",
-                model.outputs()[sensor.outputs[0]].name,
-                model.outputs()[sensor.outputs[1]].name,
-                model.outputs()[sensor.outputs[2]].name,
-            )),
+            Err(why) => {
+                let names = sensor.outputs.map(|i| model.outputs()[i].name);
+                theta.calibration_refused = Some(format!(
+                    "no calibration guess from the readings of {} ({why})",
+                    names.join(", ")
+                ));
+            }
         }
     }
     // Without a jump, from the readings at rest (with the calibration guesses).
@@ -641,7 +644,8 @@ pub fn prepare<M: Model + ?Sized>(
         );
     }
     apply_overrides(&mut theta, noise_first, settings, &mut warnings)?;
-    Ok(Setup {
+    let calibration_refused = theta.calibration_refused.take();
+    let mut setup = Setup {
         names: theta.names,
         units: theta.units,
         theta0: theta.guess,
@@ -658,5 +662,30 @@ pub fn prepare<M: Model + ?Sized>(
         recorded: bridged.recorded,
         bridged: bridged.runs,
         warnings,
-    })
+    };
+    // With the pseudo attitude to hold the dead reckoning (see `dead_reckoned_start`).
+    let dead_reckoned = phases.has_jump().then(|| {
+        let user_guess = |name: &str| settings.initial.iter().any(|(n, _)| n == name);
+        dead_reckoned_start(model, &setup, user_guess)
+    });
+    match dead_reckoned.flatten() {
+        Some(start) => {
+            setup.theta0 = start;
+            if let Some(why) = calibration_refused {
+                setup.warnings.push(format!(
+                    "{why}: their biases and scale factors start from a calibration on the \
+                     attitude without them"
+                ));
+            }
+        }
+        None => {
+            if let Some(why) = calibration_refused {
+                setup.warnings.push(format!(
+                    "{why}: their biases and scale factors start at the definition's initial \
+                     values"
+                ));
+            }
+        }
+    }
+    Ok(setup)
 }

@@ -10,7 +10,8 @@
 //! 1. the magnetometer calibrated on the attitude without it: the smoother at the initial guess
 //!    without the magnetometer (gyro from the initial attitude, pseudo attitude on the in-run),
 //!    then per axis the line of its readings against the calibrated field value
-//!    ([`super::calibration`]);
+//!    ([`super::calibration`]); or, if the initial guess already is that calibration (a jump
+//!    whose start it made nearer), the ellipsoid fit of the readings;
 //! 2. its biases from the sphere of the field's known magnitude through the readings, scale
 //!    factors zero;
 //! 3. the definition's values (zeros), if the initial guess was not already them;
@@ -20,7 +21,7 @@
 
 use telemark_models::Model;
 
-use super::calibration::{dead_reckoned_guess, find_vector_sensor, sphere_guess};
+use super::calibration::{dead_reckoned_guess, ellipsoid_guess, find_vector_sensor, sphere_guess};
 use super::fit::Candidate;
 use super::objective::MlObjective;
 use super::{EstimateError, Settings, Setup};
@@ -56,6 +57,16 @@ pub(super) fn starts<M: Model + ?Sized>(
     let defaults: Vec<f64> = model.parameters().iter().map(|p| p.initial).collect();
     let label = |what: &str| format!("a magnetometer {what}");
     match dead_reckoned_guess(model, setup, theta0, &sensor, within) {
+        // The initial guess already is this calibration (see `dead_reckoned_start`): the
+        // ellipsoid's is the alternative.
+        Ok((bias, scale)) if with(bias, scale) == *theta0 => {
+            if let Ok((bias, scale)) = ellipsoid_guess(&sensor, &setup.measurements, within) {
+                out.push((
+                    label("calibration from the ellipsoid of its readings"),
+                    with(bias, scale),
+                ));
+            }
+        }
         Ok((bias, scale)) => out.push((
             label("calibration on the attitude without it"),
             with(bias, scale),

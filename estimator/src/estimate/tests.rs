@@ -257,10 +257,11 @@ fn initial_guess_from_static_windows_and_pseudo_attitude() {
     let setup = case.setup(&Settings::default());
     // This short recording turns too little for the magnetometer's ellipsoid fit (see
     // `magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum`): that is the only
-    // warning.
+    // warning, and the calibration on the attitude without it is the start.
     assert_eq!(setup.warnings.len(), 1, "{:?}", setup.warnings);
     assert!(
-        setup.warnings[0].contains("no calibration guess from the readings of mag_x"),
+        setup.warnings[0].contains("no calibration guess from the readings of mag_x")
+            && setup.warnings[0].contains("start from a calibration on the attitude without them"),
         "{:?}",
         setup.warnings
     );
@@ -282,8 +283,22 @@ fn initial_guess_from_static_windows_and_pseudo_attitude() {
         let (guess, truth) = (setup.theta0[3 + i], case.jump.errors.gyro_bias[i]);
         assert!((guess - truth).abs() < tol, "bias {i}: {guess} vs {truth}");
     }
-    // Magnetometer parameters from the definition (0), as the fit was refused.
-    assert_eq!(&setup.theta0[6..12], &[0.0; 6]);
+    // Magnetometer biases within 5 µT and scale factors within 0.05 of the truth (drawn at
+    // 20-30 µT and 5-10 %).
+    let e = &case.jump.errors;
+    for a in 0..3 {
+        let (bias, scale) = (setup.theta0[6 + a], setup.theta0[9 + a]);
+        assert!(
+            (bias - e.mag_bias[a]).abs() < 5.0,
+            "bias {a}: {bias} vs {}",
+            e.mag_bias[a]
+        );
+        assert!(
+            (scale - e.mag_scale[a]).abs() < 0.05,
+            "scale {a}: {scale} vs {}",
+            e.mag_scale[a]
+        );
+    }
     // Bounds from the definition, angles in [-π, π].
     assert_eq!(setup.bounds.lower[0], -std::f64::consts::PI);
     assert_eq!(setup.bounds.upper[5], 0.6);
@@ -1346,8 +1361,9 @@ fn magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum() {
         assert_eq!((sensor.bias, sensor.scale), ([3, 4, 5], [6, 7, 8]));
         let field: f64 = setup.constants.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!((sensor.radius - field).abs() < 1e-9 * field);
-        let (bias, _) = ellipsoid_guess(&sensor, &setup.measurements, |_, _| true).unwrap();
+        let (bias, scale) = ellipsoid_guess(&sensor, &setup.measurements, |_, _| true).unwrap();
         let e = &case.jump.errors;
+        let mut ellipsoid = setup.theta0.clone();
         for a in 0..3 {
             assert!(
                 (bias[a] - e.mag_bias[a]).abs() < 0.5 * e.mag_bias[a].abs(),
@@ -1355,27 +1371,28 @@ fn magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum() {
                 bias[a],
                 e.mag_bias[a]
             );
-            assert_eq!(
-                setup.theta0[3 + 3 + a],
-                bias[a],
-                "used as the initial guess"
-            );
+            ellipsoid[6 + a] = bias[a];
+            ellipsoid[9 + a] = scale[a];
         }
         let mut zeroed = setup.theta0.clone();
-        zeroed[6..].fill(0.0);
+        zeroed[6..12].fill(0.0);
         let mut cost = CostFunction::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
-        let (guessed, plain) = (
+        let (guessed, fitted, plain) = (
+            cost.evaluate(&ellipsoid, false).cost,
             cost.evaluate(&setup.theta0, false).cost,
             cost.evaluate(&zeroed, false).cost,
         );
         let optimum = case.estimate(&Settings::default()).cost;
         println!(
-            "{side:?} {seed}: cost at the guess {guessed:.0}, at zero {plain:.0}, optimum {optimum:.0}"
+            "{side:?} {seed}: cost at the ellipsoid's guess {guessed:.0}, at the initial guess \
+             {fitted:.0}, at zero {plain:.0}, optimum {optimum:.0}"
         );
         assert!(
             guessed - optimum < 0.1 * (plain - optimum),
             "{side:?} {seed}: cost at the guess {guessed}, at zero {plain}, optimum {optimum}"
         );
+        // The initial guess is this one or a nearer one (`dead_reckoned_start`).
+        assert!(fitted <= guessed, "{side:?} {seed}: {fitted} vs {guessed}");
     }
     // A sensor that never turns: every reading the same up to 1 µT of white noise.
     use rand::SeedableRng;
@@ -1396,6 +1413,43 @@ fn magnetometer_guess_from_an_ellipsoid_fit_starts_near_the_optimum() {
     let within = |j: usize, v: f64| v >= b.lower[3 + j] && v <= b.upper[3 + j];
     let fit = ellipsoid_guess(&sensor, &still, within);
     assert!(fit.is_err(), "{fit:?}");
+}
+
+/// On the bench's jump (`benches/estimate.rs`) the ellipsoid's guess of the axis through the
+/// sole, which a jump turns least about, lies far from the estimate, and the calibration on the
+/// attitude without the magnetometer near it: that is the start (`dead_reckoned_start`), and
+/// the fit takes fewer steps. A guess the user gives for any of the six keeps the ellipsoid's.
+#[test]
+fn a_jump_starts_from_the_magnetometer_calibrated_on_the_attitude_without_it() {
+    use super::calibration::{ellipsoid_guess, find_vector_sensor};
+    let mut config = JumpConfig::paper_like(Side::Left, 3);
+    config.timeline.ground_static = 15.0;
+    let case = Case::new(&config);
+    let setup = case.setup(&Settings::default());
+    let sensor = find_vector_sensor(&SkiEuler, &[0.0; 3], &[0.0; 9], &setup.constants).unwrap();
+    let (bias, scale) = ellipsoid_guess(&sensor, &setup.measurements, |_, _| true).unwrap();
+    let est = case.estimate(&Settings::default());
+    let off = |i: usize, v: f64| (v - est.theta[i]).abs() / est.sigma[i].unwrap();
+    for a in 0..3 {
+        let (ellipsoid, start) = (
+            off(6 + a, bias[a]).max(off(9 + a, scale[a])),
+            off(6 + a, setup.theta0[6 + a]).max(off(9 + a, setup.theta0[9 + a])),
+        );
+        println!("axis {a}: the ellipsoid's guess {ellipsoid:.0} σ off, the start {start:.0} σ");
+        assert!(start < ellipsoid, "axis {a}: {start} σ vs {ellipsoid} σ");
+    }
+    let z = (off(8, bias[2]), off(8, setup.theta0[8]));
+    assert!(z.1 < 0.25 * z.0, "z bias {} σ vs {} σ", z.1, z.0);
+    println!("{} iterations", est.iterations);
+    assert!(est.iterations <= 4, "{} iterations", est.iterations);
+    let settings = Settings {
+        initial: vec![("mag_scale_z".into(), 0.0)],
+        ..Settings::default()
+    };
+    let given = case.setup(&settings);
+    assert_eq!(&given.theta0[6..9], &bias);
+    assert_eq!(&given.theta0[9..11], &scale[..2]);
+    assert_eq!(given.theta0[11], 0.0);
 }
 
 #[test]
