@@ -191,6 +191,15 @@ pub struct Settings {
     /// derivative evaluation per run without. Only for objectives whose [`Objective::relax`]
     /// changes nothing, since the final point is then not relaxed either. Default true.
     pub final_derivatives: bool,
+    /// Without [`Settings::final_derivatives`], also end at an accepted step after which the
+    /// remainder that the last point's model leaves is at most a tenth of
+    /// [`Settings::decrease_tolerance`]: what its undamped minimum lies beyond the step, plus the
+    /// model's error `(actual − predicted)² / predicted`, which for a quadratic model wrong by
+    /// a factor `1 + ε` in its curvature, or by a cubic term, is the order of the next
+    /// remainder. That saves the derivatives at the new point, which would only confirm the
+    /// end; [`Fit::provisional`] says the caller must confirm it instead, from derivatives it
+    /// computes at the final point anyway, with [`confirms_end`]. Default false.
+    pub provisional_end: bool,
 }
 
 impl Default for Settings {
@@ -207,6 +216,7 @@ impl Default for Settings {
             diagonal_floor: 1e-9,
             trial_derivatives: false,
             final_derivatives: true,
+            provisional_end: false,
         }
     }
 }
@@ -330,6 +340,9 @@ pub struct Fit {
     /// Final λ.
     pub damping: f64,
     pub log: Vec<IterationRecord>,
+    /// The run ended by [`Settings::provisional_end`]: `theta` is the optimum only if
+    /// [`confirms_end`] confirms it there.
+    pub provisional: bool,
 }
 
 impl Fit {
@@ -387,8 +400,35 @@ impl Fit {
             derivative_evaluations: counted.derivative_evaluations,
             damping,
             log,
+            provisional: false,
         }
     }
+}
+
+/// Whether the undamped model at θ (its cost's `gradient` and row-major `information`)
+/// predicts a decrease of at most [`Settings::decrease_tolerance`], which confirms a
+/// [`Fit::provisional`] end: that is the decrease an accepted step may have for a run to end
+/// on it, where a run ends at a point it reached only at a tenth of it. The model's error
+/// estimate misses the remainder by up to 10⁶×, so the tenth would send half the provisional
+/// ends back to the optimiser (140 of the 258 of the README's camp, whose remainders were all
+/// below 0.0075). `log_std` as [`Objective::log_std_entries`].
+pub fn confirms_end(
+    theta: &[f64],
+    gradient: &[f64],
+    information: &[f64],
+    bounds: &Bounds,
+    log_std: &[usize],
+    settings: &Settings,
+) -> bool {
+    let n = theta.len();
+    let point = Point {
+        theta: theta.to_vec(),
+        cost: 0.0,
+        gradient: gradient.to_vec(),
+        information: Mat::from_fn(n, n, |i, j| information[i * n + j]),
+        relaxed: false,
+    };
+    remaining_decrease(&point, &point.information, bounds, log_std) <= settings.decrease_tolerance
 }
 
 /// Errors that prevent an optimisation from starting or continuing.
@@ -771,6 +811,7 @@ pub fn minimize<O: Objective + ?Sized>(
     let mut tracker = CurvatureTracker::default();
     // The current point has just been reached and not yet tested by its remaining decrease.
     let mut fresh_point = false;
+    let mut provisional = false;
 
     let status = loop {
         if iterations >= settings.max_iterations {
@@ -893,6 +934,22 @@ pub fn minimize<O: Objective + ?Sized>(
             bare = Some((trial, eval.cost));
             break Status::Converged { reason };
         }
+        if settings.provisional_end
+            && !settings.final_derivatives
+            && settings.decrease_tolerance > 0.0
+            && !point.relaxed
+        {
+            let short =
+                (remaining_decrease(&point, &curvature, bounds, &log_std) - predicted).max(0.0);
+            let model_error = (actual - predicted).powi(2) / predicted;
+            if short + model_error <= NEGLIGIBLE_REMAINDER * settings.decrease_tolerance {
+                bare = Some((trial, eval.cost));
+                provisional = true;
+                break Status::Converged {
+                    reason: ConvergenceReason::CostChange,
+                };
+            }
+        }
         match obj.point(trial, Some(eval))? {
             Ok(next) => {
                 tracker.accepted(gain, &point, &next);
@@ -907,5 +964,7 @@ pub fn minimize<O: Objective + ?Sized>(
         }
     };
 
-    Ok(Fit::at(point, bare, status, iterations, &obj, damping, log))
+    let mut fit = Fit::at(point, bare, status, iterations, &obj, damping, log);
+    fit.provisional = provisional;
+    Ok(fit)
 }

@@ -192,6 +192,70 @@ fn skipping_the_final_derivatives_changes_nothing_else() {
     );
 }
 
+/// `y = a·exp(b·t) + c` on data with white noise of σ 0.01, as a negative log-likelihood.
+fn noisy_exp_fit() -> LeastSquares {
+    let t = exp_times();
+    let y: Vec<f64> = t
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| EXP_TRUTH[0] * (EXP_TRUTH[1] * t).exp() + EXP_TRUTH[2] + 0.01 * noise(k))
+        .collect();
+    let mut fit = LeastSquares::new(3, move |p: &[f64]| {
+        let mut r = Vec::new();
+        let mut jac = Vec::new();
+        for (&t, &y) in t.iter().zip(&y) {
+            let e = (p[1] * t).exp();
+            r.push(p[0] * e + p[2] - y);
+            jac.extend([e, p[0] * t * e, 1.0]);
+        }
+        (r, jac)
+    });
+    fit.weight = 1e4;
+    fit
+}
+
+/// A provisional end saves derivative evaluations, is marked, and is confirmed by the
+/// derivatives at its θ, where the start is not: the exponential fit as a likelihood, with the
+/// estimator's decrease tolerance.
+#[test]
+fn a_provisional_end_is_marked_and_confirmed_at_its_point() {
+    let keep = Settings {
+        decrease_tolerance: 0.01,
+        final_derivatives: false,
+        ..Settings::default()
+    };
+    let provisional = Settings {
+        provisional_end: true,
+        ..keep.clone()
+    };
+    let start = [1.5, -1.0, 0.3];
+    let bounds = Bounds::unbounded(3);
+    let full = minimize(&mut noisy_exp_fit(), &start, &bounds, &keep).unwrap();
+    let mut obj = noisy_exp_fit();
+    let short = minimize(&mut obj, &start, &bounds, &provisional).unwrap();
+    assert!(
+        full.converged && short.converged,
+        "{:?} {:?}",
+        full.status,
+        short.status
+    );
+    assert!(!full.provisional && short.provisional);
+    assert!(
+        short.derivative_evaluations < full.derivative_evaluations,
+        "{} vs {}",
+        short.derivative_evaluations,
+        full.derivative_evaluations
+    );
+    let confirmed = |obj: &mut LeastSquares, theta: &[f64]| {
+        let e = obj.evaluate(theta, true).unwrap();
+        let (g, h) = (e.gradient.unwrap(), e.information.unwrap());
+        confirms_end(theta, &g, &h, &bounds, &[], &keep)
+    };
+    assert!(confirmed(&mut obj, &short.theta));
+    assert!(short.cost - full.cost <= keep.decrease_tolerance);
+    assert!(!confirmed(&mut obj, &start));
+}
+
 #[test]
 fn trial_derivatives_save_evaluations() {
     let settings = Settings {
