@@ -34,6 +34,8 @@ pub(super) fn fit_settings(setup: &Setup, settings: &Settings) -> Settings {
     // whose relaxation changes nothing.
     s.lm.final_derivatives =
         !(s.mode == CostMode::Pem && s.sensitivities == Sensitivities::Analytic);
+    // That pass also confirms an end the optimiser made without derivatives ([`finish`]).
+    s.lm.provisional_end = !s.lm.final_derivatives;
     if !setup.noise.parameters.is_empty() {
         s.lm.decrease_tolerance = s.lm.decrease_tolerance.max(NOISE_DECREASE_TOLERANCE);
     }
@@ -335,36 +337,66 @@ pub(super) fn finish<M: Model + ?Sized>(
     settings: &Settings,
 ) -> Result<MlEstimate, EstimateError> {
     let Candidate {
-        fit,
+        mut fit,
         setup: gated,
         disturbances,
-        consistency,
-        unexplained,
+        mut consistency,
+        mut unexplained,
         ..
     } = kept;
-    let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
-    // With the correction, the states are spread with its covariance and its share added.
-    let (error_correlation, spread_cov, share) =
-        if settings.correlated_errors && !gated.noise.parameters.is_empty() {
-            let (correlation, cov, share) =
-                correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
-            (Some(correlation), Some(cov), share)
-        } else {
-            (None, None, Vec::new())
-        };
-    let (cr, trajectory) = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
-        Some(cr) => {
+    let (cr, trajectory, error_correlation) = loop {
+        let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
+        // With the correction, the states are spread with its covariance and its share added.
+        let (error_correlation, spread_cov, share) =
+            if settings.correlated_errors && !gated.noise.parameters.is_empty() {
+                let (correlation, cov, share) =
+                    correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
+                (Some(correlation), Some(cov), share)
+            } else {
+                (None, None, Vec::new())
+            };
+        if let Some(cr) = fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
             let cov =
                 spread_cov.unwrap_or_else(|| covariance_or_zero(cr.as_ref().ok(), fit.theta.len()));
-            (cr, obj.trajectory_adding(&fit.theta, &cov, &share)?)
+            let trajectory = obj.trajectory_adding(&fit.theta, &cov, &share)?;
+            break (cr, trajectory, error_correlation);
         }
-        None => obj.bounds_and_trajectory(
+        let pass = obj.bounds_and_trajectory(
             &fit.theta,
             &gated.bounds,
             &settings.cramer_rao,
             spread_cov,
             &share,
-        )?,
+        )?;
+        let confirmed = !fit.provisional
+            || pass
+                .derivatives
+                .as_ref()
+                .is_some_and(|(gradient, information)| {
+                    let log_std: Vec<usize> = gated.noise.range().collect();
+                    lm::confirms_end(
+                        &fit.theta,
+                        gradient,
+                        information,
+                        &gated.bounds,
+                        &log_std,
+                        &settings.lm,
+                    )
+                });
+        if confirmed {
+            break (pass.cramer_rao, pass.trajectory, error_correlation);
+        }
+        // The provisional end was not the optimum: the fit goes on from there, to an end that
+        // is not provisional, and is judged again.
+        drop(obj);
+        let mut rest = settings.clone();
+        rest.lm.provisional_end = false;
+        rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(fit.iterations);
+        rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(fit.evaluations);
+        let (more, mut fitted) = minimize(model, &gated, &fit.theta, &rest)?;
+        fit = chain(fit, more, gated.theta0.len());
+        consistency = consistency_at(model, &mut fitted, &fit.theta, &gated)?;
+        unexplained = explained(&fit.theta, &gated.noise, &consistency);
     };
     let n = fit.theta.len();
     let at_bound = gated.bounds.at_bound(&fit.theta);

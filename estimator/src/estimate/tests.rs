@@ -969,9 +969,10 @@ fn bounds_and_trajectory_in_one_pass_equal_them_in_two() {
     let settings = CramerRaoSettings::default();
     let two = limit_at(&SkiEuler, &setup, &theta, &settings).expect("regular information");
     let mut obj = MlObjective::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
-    let (cr, one) = obj
+    let pass = obj
         .bounds_and_trajectory(&theta, &setup.bounds, &settings, None, &[])
         .expect("the smoother runs");
+    let (cr, one) = (pass.cramer_rao, pass.trajectory);
     let cr = cr.expect("regular information");
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(b.abs());
     assert_eq!(cr.sigma.len(), theta.len());
@@ -1450,6 +1451,36 @@ fn a_jump_starts_from_the_magnetometer_calibrated_on_the_attitude_without_it() {
     assert_eq!(&given.theta0[6..9], &bias);
     assert_eq!(&given.theta0[9..11], &scale[..2]);
     assert_eq!(given.theta0[11], 0.0);
+}
+
+/// A provisional end (`lm::Settings::provisional_end`) that the final pass does not confirm is
+/// fitted on from there: a candidate moved 2 σ off its end in the z axis' magnetometer bias,
+/// still marked provisional, ends where the estimate from the start does.
+#[test]
+fn a_provisional_end_the_final_pass_does_not_confirm_is_fitted_on() {
+    let case = Case::light(Side::Left, 5);
+    let setup = case.setup(&Settings::default());
+    let settings = fit::fit_settings(&setup, &Settings::default());
+    let reference = run(&SkiEuler, &setup, &settings).unwrap();
+    let none = vec![false; setup.time.len()];
+    let label = "the initial guess".to_owned();
+    let mut moved =
+        fit::robust_fit(&SkiEuler, &setup, (&setup.theta0, &none), &settings, label).unwrap();
+    let i = setup.index("mag_bias_z").unwrap();
+    moved.fit.theta[i] += 2.0 * reference.sigma[i].unwrap();
+    (moved.fit.gradient, moved.fit.information) = (None, None);
+    moved.fit.provisional = true;
+    let iterations = moved.fit.iterations;
+    let est = fit::finish(&SkiEuler, &setup, moved, Vec::new(), Vec::new(), &settings).unwrap();
+    assert!(est.converged, "{:?}", est.warnings);
+    assert!(est.iterations > iterations, "{} iterations", est.iterations);
+    for (j, name) in setup.names.iter().enumerate() {
+        let Some(sigma) = reference.sigma[j] else {
+            continue;
+        };
+        let off = (est.theta[j] - reference.theta[j]).abs() / sigma;
+        assert!(off < 0.2, "{name}: {off:.3} σ from the estimate");
+    }
 }
 
 #[test]

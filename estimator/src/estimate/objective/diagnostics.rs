@@ -257,7 +257,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         settings: &CramerRaoSettings,
         cov: Option<Vec<f64>>,
         added: &[f64],
-    ) -> Result<(Result<CramerRao, CramerRaoError>, Trajectory), EstimateError> {
+    ) -> Result<FinalPass, EstimateError> {
         let mut then = BoundsThenSpread {
             theta,
             at_bound: bounds.at_bound(theta),
@@ -266,11 +266,15 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             spread_cov: cov,
             spread: Spread::new(&self.ctx, Vec::new()),
         };
-        let have_sens = self.derivatives_pass(theta, Some(&mut then)).is_some();
+        let derivatives = self.derivatives_pass(theta, Some(&mut then));
         let cramer_rao = then.cramer_rao.unwrap_or(Err(CramerRaoError::NonFinite));
         add_to(&mut then.spread.extra, added);
-        let trajectory = self.assemble(theta, then.spread.extra, have_sens)?;
-        Ok((cramer_rao, trajectory))
+        let trajectory = self.assemble(theta, then.spread.extra, derivatives.is_some())?;
+        Ok(FinalPass {
+            cramer_rao,
+            trajectory,
+            derivatives,
+        })
     }
 
     /// The trajectory at θ from `J C Jᵀ` of every sample (`extra`, `N × nx × nx`).
@@ -414,6 +418,14 @@ impl AfterDerivatives for BoundsThenSpread<'_> {
     fn state(&mut self, k: usize, dxs: &[f64]) {
         self.spread.state(k, dxs);
     }
+}
+
+/// What [`MlObjective::bounds_and_trajectory`]'s one pass gives.
+pub(crate) struct FinalPass {
+    pub cramer_rao: Result<CramerRao, CramerRaoError>,
+    pub trajectory: Trajectory,
+    /// The cost's gradient and information at θ (`None` if the pass failed).
+    pub derivatives: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// The smoothed trajectory at θ with its uncertainties, every series sample-major.
