@@ -4,11 +4,11 @@
 use telemark_models::Model;
 
 use super::noise::{self, NoiseClass, NoiseTarget};
-use super::objective::MlObjective;
+use super::objective::{FinalPass, MlObjective};
 use super::robust::{self, Disturbance};
 use super::{
-    ClassConsistency, Consistency, CostMode, EstimateError, MlEstimate, Sensitivities, Settings,
-    Setup, Start, correlation, covariance_or_zero, explained,
+    ClassConsistency, Consistency, CostMode, ErrorCorrelation, EstimateError, MlEstimate,
+    Sensitivities, Settings, Setup, Start, correlation, covariance_or_zero, explained,
 };
 use crate::lm;
 
@@ -336,68 +336,21 @@ pub(super) fn finish<M: Model + ?Sized>(
     start_notes: Vec<String>,
     settings: &Settings,
 ) -> Result<MlEstimate, EstimateError> {
-    let Candidate {
-        mut fit,
-        setup: gated,
-        disturbances,
-        mut consistency,
-        mut unexplained,
-        ..
-    } = kept;
-    let (cr, trajectory, error_correlation) = loop {
-        let mut obj = MlObjective::new(model, &gated, settings.mode, settings.sensitivities);
-        // With the correction, the states are spread with its covariance and its share added.
-        let (error_correlation, spread_cov, share) =
-            if settings.correlated_errors && !gated.noise.parameters.is_empty() {
-                let (correlation, cov, share) =
-                    correlation::corrected(&mut obj, &gated, &fit.theta, &settings.cramer_rao)?;
-                (Some(correlation), Some(cov), share)
-            } else {
-                (None, None, Vec::new())
-            };
-        if let Some(cr) = fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
-            let cov =
-                spread_cov.unwrap_or_else(|| covariance_or_zero(cr.as_ref().ok(), fit.theta.len()));
-            let trajectory = obj.trajectory_adding(&fit.theta, &cov, &share)?;
-            break (cr, trajectory, error_correlation);
-        }
-        let pass = obj.bounds_and_trajectory(
-            &fit.theta,
-            &gated.bounds,
-            &settings.cramer_rao,
-            spread_cov,
-            &share,
-        )?;
-        let confirmed = !fit.provisional
-            || pass
-                .derivatives
-                .as_ref()
-                .is_some_and(|(gradient, information)| {
-                    let log_std: Vec<usize> = gated.noise.range().collect();
-                    lm::confirms_end(
-                        &fit.theta,
-                        gradient,
-                        information,
-                        &gated.bounds,
-                        &log_std,
-                        &settings.lm,
-                    )
-                });
-        if confirmed {
-            break (pass.cramer_rao, pass.trajectory, error_correlation);
-        }
-        // The provisional end was not the optimum: the fit goes on from there, to an end that
-        // is not provisional, and is judged again.
-        drop(obj);
-        let mut rest = settings.clone();
-        rest.lm.provisional_end = false;
-        rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(fit.iterations);
-        rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(fit.evaluations);
-        let (more, mut fitted) = minimize(model, &gated, &fit.theta, &rest)?;
-        fit = chain(fit, more, gated.theta0.len());
-        consistency = consistency_at(model, &mut fitted, &fit.theta, &gated)?;
-        unexplained = explained(&fit.theta, &gated.noise, &consistency);
-    };
+    let (
+        Candidate {
+            fit,
+            setup: gated,
+            disturbances,
+            consistency,
+            unexplained,
+            ..
+        },
+        LastPass {
+            pass,
+            error_correlation,
+        },
+    ) = final_pass(model, kept, settings)?;
+    let (cr, trajectory) = (pass.cramer_rao, pass.trajectory);
     let n = fit.theta.len();
     let at_bound = gated.bounds.at_bound(&fit.theta);
     let (sigma, relative_sigma, correlated) = match &cr {
@@ -479,6 +432,94 @@ pub(super) fn finish<M: Model + ?Sized>(
         starts,
         warnings,
     })
+}
+
+/// The final sensitivity pass of the kept candidate, with its correlation correction if asked
+/// for: the Cramér-Rao bounds and the trajectory.
+struct LastPass {
+    pass: FinalPass,
+    error_correlation: Option<ErrorCorrelation>,
+}
+
+/// Runs [`LastPass`] at the candidate's θ. A [`lm::Fit::provisional`] end is confirmed there
+/// by the pass's own gradient and information ([`lm::confirms_end`]); one that is not is
+/// fitted on to an end that is not provisional, judged again, and the pass made there.
+fn final_pass<M: Model + ?Sized>(
+    model: &M,
+    mut kept: Candidate,
+    settings: &Settings,
+) -> Result<(Candidate, LastPass), EstimateError> {
+    loop {
+        let gated = &kept.setup;
+        let fit = &kept.fit;
+        let mut obj = MlObjective::new(model, gated, settings.mode, settings.sensitivities);
+        // With the correction, the states are spread with its covariance and its share added.
+        let (error_correlation, spread_cov, share) =
+            if settings.correlated_errors && !gated.noise.parameters.is_empty() {
+                let (correlation, cov, share) =
+                    correlation::corrected(&mut obj, gated, &fit.theta, &settings.cramer_rao)?;
+                (Some(correlation), Some(cov), share)
+            } else {
+                (None, None, Vec::new())
+            };
+        let pass = match fit.cramer_rao(&gated.bounds, &settings.cramer_rao) {
+            Some(cramer_rao) => {
+                let cov = spread_cov.unwrap_or_else(|| {
+                    covariance_or_zero(cramer_rao.as_ref().ok(), fit.theta.len())
+                });
+                FinalPass {
+                    trajectory: obj.trajectory_adding(&fit.theta, &cov, &share)?,
+                    cramer_rao,
+                    derivatives: None,
+                }
+            }
+            None => obj.bounds_and_trajectory(
+                &fit.theta,
+                &gated.bounds,
+                &settings.cramer_rao,
+                spread_cov,
+                &share,
+            )?,
+        };
+        drop(obj);
+        // A fit with derivatives at its end is not provisional.
+        let confirmed = !fit.provisional
+            || pass
+                .derivatives
+                .as_ref()
+                .is_some_and(|(gradient, information)| {
+                    let log_std: Vec<usize> = gated.noise.range().collect();
+                    lm::confirms_end(
+                        &fit.theta,
+                        gradient,
+                        information,
+                        &gated.bounds,
+                        &log_std,
+                        &settings.lm,
+                    )
+                });
+        if confirmed {
+            return Ok((
+                kept,
+                LastPass {
+                    pass,
+                    error_correlation,
+                },
+            ));
+        }
+        let mut rest = settings.clone();
+        rest.lm.provisional_end = false;
+        rest.lm.max_iterations = rest.lm.max_iterations.saturating_sub(fit.iterations);
+        rest.lm.max_evaluations = rest.lm.max_evaluations.saturating_sub(fit.evaluations);
+        let (more, mut fitted) = minimize(model, gated, &fit.theta, &rest)?;
+        let consistency = consistency_at(model, &mut fitted, &more.theta, gated)?;
+        let unexplained = explained(&more.theta, &gated.noise, &consistency);
+        drop(fitted);
+        let width = gated.theta0.len();
+        kept.fit = chain(kept.fit, more, width);
+        kept.consistency = consistency;
+        kept.unexplained = unexplained;
+    }
 }
 
 /// One sentence on the excluded disturbances.

@@ -663,29 +663,36 @@ pub fn prepare<M: Model + ?Sized>(
         bridged: bridged.runs,
         warnings,
     };
-    // With the pseudo attitude to hold the dead reckoning (see `dead_reckoned_start`).
-    let dead_reckoned = phases.has_jump().then(|| {
-        let user_guess = |name: &str| settings.initial.iter().any(|(n, _)| n == name);
-        dead_reckoned_start(model, &setup, user_guess)
-    });
-    match dead_reckoned.flatten() {
-        Some(start) => {
-            setup.theta0 = start;
-            if let Some(why) = calibration_refused {
-                setup.warnings.push(format!(
-                    "{why}: their biases and scale factors start from a calibration on the \
-                     attitude without them"
-                ));
-            }
-        }
-        None => {
-            if let Some(why) = calibration_refused {
-                setup.warnings.push(format!(
-                    "{why}: their biases and scale factors start at the definition's initial \
-                     values"
-                ));
-            }
-        }
-    }
+    start_dead_reckoned(model, &mut setup, phases, settings, calibration_refused);
     Ok(setup)
+}
+
+/// Makes the magnetometer calibrated on the attitude without it the start of a jump where that
+/// is nearer ([`dead_reckoned_start`]; with the pseudo attitude to hold the dead reckoning),
+/// and says where the calibration starts if the ellipsoid fit was refused (`refused`: why).
+fn start_dead_reckoned<M: Model + ?Sized>(
+    model: &M,
+    setup: &mut Setup,
+    phases: &Phases,
+    settings: &Settings,
+    refused: Option<String>,
+) {
+    let user_guess = |name: &str| settings.initial.iter().any(|(n, _)| n == name);
+    let start = phases
+        .has_jump()
+        .then(|| dead_reckoned_start(model, setup, user_guess))
+        .flatten();
+    let from = if start.is_some() {
+        "from a calibration on the attitude without them"
+    } else {
+        "at the definition's initial values"
+    };
+    if let Some(why) = refused {
+        setup.warnings.push(format!(
+            "{why}: their biases and scale factors start {from}"
+        ));
+    }
+    if let Some(start) = start {
+        setup.theta0 = start;
+    }
 }

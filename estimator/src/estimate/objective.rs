@@ -27,6 +27,7 @@ use crate::smoother::{Estimate, Smoother, SmootherError};
 
 mod diagnostics;
 mod gram;
+pub(crate) use diagnostics::FinalPass;
 
 use gram::Gram;
 
