@@ -284,6 +284,8 @@ pub struct Estimate {
     nu: usize,
     np: usize,
     ny: usize,
+    /// The RTS pass ran: the smoothed quantities are this run's.
+    smoothed: bool,
     angles: u64,
     mask: Vec<u64>,
     x_pred: Vec<f64>,
@@ -362,12 +364,27 @@ impl Estimate {
 
     /// Smoothed state `x^s_k`, `nx`.
     pub fn x_smoothed(&self, k: usize) -> &[f64] {
+        self.check_smoothed();
         block(&self.x_smooth, k, self.nx)
     }
 
     /// Smoothed covariance `P^s_k`, `nx × nx`.
     pub fn p_smoothed(&self, k: usize) -> &[f64] {
+        self.check_smoothed();
         block(&self.p_smooth, k, self.nx * self.nx)
+    }
+
+    /// Whether the RTS pass ran ([`Smoother::filter`] runs without it).
+    pub fn is_smoothed(&self) -> bool {
+        self.smoothed
+    }
+
+    /// A smoothed quantity of a filter-only run would be an earlier run's: a bug, not data.
+    fn check_smoothed(&self) {
+        assert!(
+            self.smoothed,
+            "a smoothed quantity of a run without the RTS pass"
+        );
     }
 
     /// `Φ_k = ∂x_{k+1}/∂x_k` of the discrete map at `x_{k|k}`, `nx × nx`, `k < N - 1`.
@@ -387,6 +404,7 @@ impl Estimate {
 
     /// RTS gain `K^s_k = P_{k|k} Φ_kᵀ P_{k+1|k}⁻¹`, `nx × nx`, `k < N - 1`.
     pub fn smoother_gain(&self, k: usize) -> &[f64] {
+        self.check_smoothed();
         block(&self.smoother_gain, k, self.nx * self.nx)
     }
 
@@ -419,6 +437,7 @@ impl Estimate {
 
     /// All outputs at the smoothed state, `ŷ_k = g(x^s_k, u_k)`, `ny`.
     pub fn y_smoothed(&self, k: usize) -> &[f64] {
+        self.check_smoothed();
         block(&self.y_smooth, k, self.ny)
     }
 
@@ -740,6 +759,20 @@ impl Smoother {
         model: &M,
         problem: &Problem,
     ) -> Result<&Estimate, SmootherError> {
+        self.filter(model, problem)?;
+        self.smooth(model, problem)
+    }
+
+    /// [`run`](Self::run) without the RTS pass: the innovations and the likelihood, which is
+    /// all a cost evaluation or a sensitivity pass without the states needs, for about 86 % of
+    /// the run (the RTS pass was 137 M of 999 M instructions on the bench's jump). The smoothed
+    /// quantities are then not available until [`smooth`](Self::smooth).
+    pub fn filter<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        problem: &Problem,
+    ) -> Result<&Estimate, SmootherError> {
+        self.est.smoothed = false;
         validate(model, problem)?;
         let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
         let n = problem.t.len();
@@ -756,7 +789,17 @@ impl Smoother {
             *v = s * s;
         }
         forward(model, problem, &mut self.est, &mut self.rk4, &mut self.ws)?;
+        Ok(&self.est)
+    }
+
+    /// The RTS pass after [`filter`](Self::filter) ran on the same `problem`.
+    pub fn smooth<M: Model + ?Sized>(
+        &mut self,
+        model: &M,
+        problem: &Problem,
+    ) -> Result<&Estimate, SmootherError> {
         backward(model, problem, &mut self.est, &mut self.ws)?;
+        self.est.smoothed = true;
         Ok(&self.est)
     }
 

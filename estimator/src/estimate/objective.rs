@@ -75,6 +75,10 @@ pub(crate) struct MlObjective<'a, M: ?Sized> {
     smoother: Smoother,
     /// The θ of the smoother's last successful run.
     smoother_theta: Option<Vec<f64>>,
+    /// Every run with the RTS pass: the paper's smoothed residuals need it, and the finite
+    /// differences' snapshots carry the smoothed states. The exact engine's passes need it only
+    /// for the states' sensitivities.
+    smooth_always: bool,
     base: Snapshot,
     base_theta: Option<Vec<f64>>,
     engine: Box<dyn Engine<M> + 'a>,
@@ -170,6 +174,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
             group_of,
             smoother: Smoother::new(),
             smoother_theta: None,
+            smooth_always: mode == CostMode::Paper || sens != Sensitivities::Analytic,
             base: Snapshot::default(),
             base_theta: None,
             engine: engine(sens),
@@ -184,12 +189,26 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         }
     }
 
-    /// Runs the smoother at θ unless its last run was at θ.
+    /// Runs the filter at θ unless its last run was at θ (the smoother where every run must be
+    /// smoothed, see [`Self::smooth_always`]).
     fn run_at(&mut self, theta: &[f64]) -> Result<&Estimate, SmootherError> {
         if self.smoother_theta.as_deref() != Some(theta) {
             self.smoother_theta = None;
-            self.ctx.run(&mut self.smoother, theta)?;
+            self.ctx
+                .filter(&mut self.smoother, theta, self.smooth_always)?;
             self.smoother_theta = Some(theta.to_vec());
+        }
+        Ok(self.smoother.estimate())
+    }
+
+    /// [`Self::run_at`] with the RTS pass, run after the filter's if it was not.
+    fn smoothed_at(&mut self, theta: &[f64]) -> Result<&Estimate, SmootherError> {
+        self.run_at(theta)?;
+        if !self.smoother.estimate().is_smoothed()
+            && let Err(e) = self.ctx.smooth(&mut self.smoother, theta)
+        {
+            self.smoother_theta = None;
+            return Err(e);
         }
         Ok(self.smoother.estimate())
     }
@@ -208,10 +227,15 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         true
     }
 
-    /// Both the smoother's run and the base snapshot at θ, as the engines need them (the
-    /// snapshot may be cached from an earlier run at θ while the smoother has moved on).
-    fn run_and_base_at(&mut self, theta: &[f64]) -> Result<(), SmootherError> {
-        self.run_at(theta)?;
+    /// Both the smoother's run (`smoothed`: with the RTS pass) and the base snapshot at θ, as
+    /// the engines need them (the snapshot may be cached from an earlier run at θ while the
+    /// smoother has moved on).
+    fn run_and_base_at(&mut self, theta: &[f64], smoothed: bool) -> Result<(), SmootherError> {
+        if smoothed {
+            self.smoothed_at(theta)?;
+        } else {
+            self.run_at(theta)?;
+        }
         if self.base_theta.as_deref() != Some(theta) {
             self.base.fill(&self.ctx, self.smoother.estimate());
             self.base_theta = Some(theta.to_vec());
@@ -226,7 +250,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         states: bool,
         visit: &mut dyn Visit,
     ) -> Result<(), SmootherError> {
-        self.run_and_base_at(theta)?;
+        self.run_and_base_at(theta, states)?;
         self.engine.compute(
             &self.ctx,
             theta,
@@ -259,7 +283,7 @@ impl<'a, M: Model + ?Sized> MlObjective<'a, M> {
         theta: &[f64],
         then: Option<&mut dyn AfterDerivatives>,
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        self.run_and_base_at(theta).ok()?;
+        self.run_and_base_at(theta, then.is_some()).ok()?;
         let nt = self.ctx.n_theta();
         let mut white = (vec![0.0; nt], vec![0.0; nt * nt]);
         self.white_noise(theta, Some((&mut white.0, &mut white.1)));

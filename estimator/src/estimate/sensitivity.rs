@@ -79,6 +79,32 @@ impl<M: Model + ?Sized> Context<'_, M> {
         smoother.run(self.model, &self.problem(theta, &noise))
     }
 
+    /// Runs the filter at θ, or the smoother if `smoothed` ([`Smoother::filter`]).
+    pub fn filter<'s>(
+        &self,
+        smoother: &'s mut Smoother,
+        theta: &[f64],
+        smoothed: bool,
+    ) -> Result<&'s Estimate, SmootherError> {
+        let noise = self.noise_at(theta);
+        let problem = self.problem(theta, &noise);
+        if smoothed {
+            smoother.run(self.model, &problem)
+        } else {
+            smoother.filter(self.model, &problem)
+        }
+    }
+
+    /// The RTS pass after [`Self::filter`] at the same θ.
+    pub fn smooth<'s>(
+        &self,
+        smoother: &'s mut Smoother,
+        theta: &[f64],
+    ) -> Result<&'s Estimate, SmootherError> {
+        let noise = self.noise_at(theta);
+        smoother.smooth(self.model, &self.problem(theta, &noise))
+    }
+
     /// Finite-difference step of θ_i.
     pub fn step(&self, theta: &[f64], i: usize, rel_step: f64) -> f64 {
         let (lo, hi) = (self.setup.bounds.lower[i], self.setup.bounds.upper[i]);
@@ -102,7 +128,7 @@ pub(crate) struct Snapshot {
     pub cov: Vec<f64>,
     /// `N + 1` offsets into `cov`.
     pub cov_start: Vec<usize>,
-    /// `N × nx` smoothed states.
+    /// `N × nx` smoothed states, from a smoothed run only (else empty).
     pub xs: Vec<f64>,
     /// `Σ_k ½ (ν_kᵀ S_k⁻¹ ν_k + ln|S_k|)`.
     pub nll: f64,
@@ -114,7 +140,9 @@ impl Snapshot {
         let (nx, _, _, _) = est.dims();
         let z: &Measurements = &ctx.setup.measurements;
         self.res.resize(n * ny, 0.0);
-        self.xs.resize(n * nx, 0.0);
+        // Only from a smoothed run: empty otherwise, so that reading them fails.
+        self.xs
+            .resize(if est.is_smoothed() { n * nx } else { 0 }, 0.0);
         self.cov.clear();
         self.cov_start.clear();
         let angles = est.angle_outputs();
@@ -142,7 +170,9 @@ impl Snapshot {
                 self.cov_start.push(self.cov.len());
                 self.cov.extend_from_slice(est.innovation_cov(k));
             }
-            self.xs[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
+            if est.is_smoothed() {
+                self.xs[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
+            }
         }
         if ctx.with_cov {
             self.cov_start.push(self.cov.len());

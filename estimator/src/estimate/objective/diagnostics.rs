@@ -239,7 +239,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
 
     /// `P^s_k` of every sample at θ, `N × nx × nx`.
     pub fn smoothed_covariances(&mut self, theta: &[f64]) -> Result<Vec<f64>, EstimateError> {
-        let est = self.run_at(theta)?;
+        let est = self.smoothed_at(theta)?;
         Ok((0..est.len())
             .flat_map(|k| est.p_smoothed(k).iter().copied())
             .collect())
@@ -288,7 +288,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         let (nx, nu, ny) = (self.ctx.setup.nx, self.ctx.model.nu(), self.ctx.ny());
         let model = self.ctx.model;
         let setup = self.ctx.setup;
-        let est = self.run_at(theta)?;
+        let est = self.smoothed_at(theta)?;
         // J C Jᵀ becomes the achievable covariance in place (one N × nx × nx buffer, not two).
         let mut t = Trajectory {
             states: vec![0.0; n * nx],
