@@ -22,7 +22,10 @@ const NOISE_DECREASE_TOLERANCE: f64 = 1e-2;
 /// second stage's first step, made within the quadratic region, covers what is left. Converged
 /// to the full tolerance instead, the first stages of the README's camp (600 recordings) took
 /// 1 197 steps instead of 950 (each a sensitivity pass), the second stages as many, and every
-/// estimate was the same within 0.035 σ.
+/// estimate was the same within 0.035 σ. The first stage's gating rounds stop at it too: on
+/// BROAD's trials 02, 21 and 29 they refitted three, two and four times, all but one refit for
+/// decreases of 0.004-0.31, and now once, once and twice, the same scores to the digit
+/// printed.
 const FIRST_STAGE_DECREASE_TOLERANCE: f64 = 1.0;
 
 /// The settings of the fits of `setup`.
@@ -150,8 +153,14 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
             .decrease_tolerance
             .max(FIRST_STAGE_DECREASE_TOLERANCE);
         let (first, obj) = minimize(model, first_setup, &fixed.theta0, &first_settings)?;
-        let (first, flags, obj) =
-            gate(model, &fixed, first, excluded.to_vec(), Some(obj), settings)?;
+        let (first, flags, obj) = gate(
+            model,
+            &fixed,
+            first,
+            excluded.to_vec(),
+            Some(obj),
+            &first_settings,
+        )?;
         let mut start = start.to_vec();
         start[..first.theta.len()].copy_from_slice(&first.theta);
         // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;
