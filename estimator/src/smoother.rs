@@ -59,6 +59,7 @@
 //! [`Smoother`] owns the result storage and every scratch buffer; repeated runs with the same
 //! dimensions do not allocate at all, and no run allocates inside its per-sample loops.
 
+mod estimate;
 pub(crate) mod linalg;
 pub(crate) mod tangent;
 #[cfg(test)]
@@ -67,6 +68,8 @@ mod tests;
 use std::f64::consts::{PI, TAU};
 
 use telemark_models::{DynamicsOutputs, Model, Point};
+
+pub use estimate::Estimate;
 
 /// The largest number of model outputs supported (observation masks are `u64` bit sets).
 pub const MAX_OUTPUTS: usize = 64;
@@ -269,221 +272,6 @@ pub enum SmootherError {
         k: usize,
         t: f64,
     },
-}
-
-/// Result of a smoother run: everything the RTS pass, the costs and a later sensitivity pass
-/// need, for all `N` samples. Matrices are row-major.
-///
-/// Innovation quantities use only the `m_k` observed outputs of sample `k`, in increasing output
-/// index (see [`Estimate::observed`]); each accessor returns exactly the `m_k`-sized block.
-/// Interval quantities (`Φ_k`, `Γ_k`, `∂x_{k+1}/∂p`, `K^s_k`) exist for `k < N - 1`.
-#[derive(Debug, Clone, Default)]
-pub struct Estimate {
-    n: usize,
-    nx: usize,
-    nu: usize,
-    np: usize,
-    ny: usize,
-    /// The RTS pass ran: the smoothed quantities are this run's.
-    smoothed: bool,
-    angles: u64,
-    mask: Vec<u64>,
-    x_pred: Vec<f64>,
-    p_pred: Vec<f64>,
-    /// Cholesky factor `L` of `P_{k|k-1}` (lower, row-major), `k ≥ 1`; slot 0 is unused.
-    p_pred_chol: Vec<f64>,
-    x_filt: Vec<f64>,
-    p_filt: Vec<f64>,
-    x_smooth: Vec<f64>,
-    p_smooth: Vec<f64>,
-    phi: Vec<f64>,
-    gamma: Vec<f64>,
-    dxdp: Vec<f64>,
-    smoother_gain: Vec<f64>,
-    innovation: Vec<f64>,
-    innovation_cov: Vec<f64>,
-    gain: Vec<f64>,
-    y_pred: Vec<f64>,
-    y_smooth: Vec<f64>,
-    nll: Vec<f64>,
-}
-
-fn block(v: &[f64], k: usize, size: usize) -> &[f64] {
-    &v[k * size..(k + 1) * size]
-}
-
-impl Estimate {
-    /// Number of samples `N`.
-    pub fn len(&self) -> usize {
-        self.n
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
-    }
-
-    /// `(nx, nu, np, ny)` of the model the estimate belongs to.
-    pub fn dims(&self) -> (usize, usize, usize, usize) {
-        (self.nx, self.nu, self.np, self.ny)
-    }
-
-    /// Outputs whose residuals are wrapped to `(-π, π]` (bit set, see [`angle_outputs`]).
-    pub fn angle_outputs(&self) -> u64 {
-        self.angles
-    }
-
-    /// Outputs observed at sample `k` (bit set); `m_k` is its population count.
-    pub fn observed(&self, k: usize) -> u64 {
-        self.mask[k]
-    }
-
-    /// `x_{k|k-1}` (`x_{0|-1} = x0`), `nx`.
-    pub fn x_predicted(&self, k: usize) -> &[f64] {
-        block(&self.x_pred, k, self.nx)
-    }
-
-    /// `P_{k|k-1}`, `nx × nx`.
-    pub fn p_predicted(&self, k: usize) -> &[f64] {
-        block(&self.p_pred, k, self.nx * self.nx)
-    }
-
-    /// `x_{k|k}`, `nx`.
-    pub fn x_filtered(&self, k: usize) -> &[f64] {
-        block(&self.x_filt, k, self.nx)
-    }
-
-    /// Cholesky factor `L` of `P_{k|k-1}` (lower, row-major), `k ≥ 1`.
-    pub(crate) fn p_predicted_cholesky(&self, k: usize) -> &[f64] {
-        block(&self.p_pred_chol, k, self.nx * self.nx)
-    }
-
-    /// `P_{k|k}`, `nx × nx`.
-    pub fn p_filtered(&self, k: usize) -> &[f64] {
-        block(&self.p_filt, k, self.nx * self.nx)
-    }
-
-    /// Smoothed state `x^s_k`, `nx`.
-    pub fn x_smoothed(&self, k: usize) -> &[f64] {
-        self.check_smoothed();
-        block(&self.x_smooth, k, self.nx)
-    }
-
-    /// Smoothed covariance `P^s_k`, `nx × nx`.
-    pub fn p_smoothed(&self, k: usize) -> &[f64] {
-        self.check_smoothed();
-        block(&self.p_smooth, k, self.nx * self.nx)
-    }
-
-    /// Whether the RTS pass ran ([`Smoother::filter`] runs without it).
-    pub fn is_smoothed(&self) -> bool {
-        self.smoothed
-    }
-
-    /// A smoothed quantity of a filter-only run would be an earlier run's: a bug, not data.
-    fn check_smoothed(&self) {
-        assert!(
-            self.smoothed,
-            "a smoothed quantity of a run without the RTS pass"
-        );
-    }
-
-    /// `Φ_k = ∂x_{k+1}/∂x_k` of the discrete map at `x_{k|k}`, `nx × nx`, `k < N - 1`.
-    pub fn phi(&self, k: usize) -> &[f64] {
-        block(&self.phi, k, self.nx * self.nx)
-    }
-
-    /// `Γ_k = ∂x_{k+1}/∂w` (input noise over the interval), `nx × nu`, `k < N - 1`.
-    pub fn gamma(&self, k: usize) -> &[f64] {
-        block(&self.gamma, k, self.nx * self.nu)
-    }
-
-    /// `∂x_{k+1}/∂p` of the discrete map at `x_{k|k}`, `nx × np`, `k < N - 1`.
-    pub fn dxdp(&self, k: usize) -> &[f64] {
-        block(&self.dxdp, k, self.nx * self.np)
-    }
-
-    /// RTS gain `K^s_k = P_{k|k} Φ_kᵀ P_{k+1|k}⁻¹`, `nx × nx`, `k < N - 1`.
-    pub fn smoother_gain(&self, k: usize) -> &[f64] {
-        self.check_smoothed();
-        block(&self.smoother_gain, k, self.nx * self.nx)
-    }
-
-    fn m(&self, k: usize) -> usize {
-        self.mask[k].count_ones() as usize
-    }
-
-    /// Innovation `ν_k = z_k − g(x_{k|k-1})` on the observed outputs (angles wrapped), `m_k`.
-    pub fn innovation(&self, k: usize) -> &[f64] {
-        &self.innovation[k * self.ny..k * self.ny + self.m(k)]
-    }
-
-    /// Innovation covariance `S_k = H_k P_{k|k-1} H_kᵀ + R_k`, `m_k × m_k`.
-    pub fn innovation_cov(&self, k: usize) -> &[f64] {
-        let m = self.m(k);
-        let s = k * self.ny * self.ny;
-        &self.innovation_cov[s..s + m * m]
-    }
-
-    /// Kalman gain `K_k = P_{k|k-1} H_kᵀ S_k⁻¹`, `nx × m_k`.
-    pub fn gain(&self, k: usize) -> &[f64] {
-        let s = k * self.nx * self.ny;
-        &self.gain[s..s + self.nx * self.m(k)]
-    }
-
-    /// All outputs at the prediction, `g(x_{k|k-1}, u_k)`, `ny`.
-    pub fn y_predicted(&self, k: usize) -> &[f64] {
-        block(&self.y_pred, k, self.ny)
-    }
-
-    /// All outputs at the smoothed state, `ŷ_k = g(x^s_k, u_k)`, `ny`.
-    pub fn y_smoothed(&self, k: usize) -> &[f64] {
-        self.check_smoothed();
-        block(&self.y_smooth, k, self.ny)
-    }
-
-    /// `½ (ν_kᵀ S_k⁻¹ ν_k + ln |S_k|)`; zero where nothing is observed. The `½ m_k ln 2π` term is
-    /// not included.
-    pub fn nll_term(&self, k: usize) -> f64 {
-        self.nll[k]
-    }
-
-    /// `Σ_k` [`nll_term`](Self::nll_term): the negative log-likelihood of all measurements up to
-    /// the constant `½ (Σ_k m_k) ln 2π`.
-    pub fn nll(&self) -> f64 {
-        self.nll.iter().sum()
-    }
-
-    /// Total number of observed scalar measurements `Σ_k m_k`.
-    pub fn n_measurements(&self) -> usize {
-        self.mask.iter().map(|m| m.count_ones() as usize).sum()
-    }
-
-    fn resize(&mut self, n: usize, nx: usize, nu: usize, np: usize, ny: usize) {
-        let ni = n.saturating_sub(1);
-        (self.n, self.nx, self.nu, self.np, self.ny) = (n, nx, nu, np, ny);
-        self.mask.resize(n, 0);
-        for (v, len) in [
-            (&mut self.x_pred, n * nx),
-            (&mut self.p_pred, n * nx * nx),
-            (&mut self.p_pred_chol, n * nx * nx),
-            (&mut self.x_filt, n * nx),
-            (&mut self.p_filt, n * nx * nx),
-            (&mut self.x_smooth, n * nx),
-            (&mut self.p_smooth, n * nx * nx),
-            (&mut self.phi, ni * nx * nx),
-            (&mut self.gamma, ni * nx * nu),
-            (&mut self.dxdp, ni * nx * np),
-            (&mut self.smoother_gain, ni * nx * nx),
-            (&mut self.innovation, n * ny),
-            (&mut self.innovation_cov, n * ny * ny),
-            (&mut self.gain, n * nx * ny),
-            (&mut self.y_pred, n * ny),
-            (&mut self.y_smooth, n * ny),
-            (&mut self.nll, n),
-        ] {
-            v.resize(len, 0.0);
-        }
-    }
 }
 
 /// One interval of the discrete map: state at its start, inputs at both ends, optional input
