@@ -75,8 +75,7 @@ impl<M: Model + ?Sized> Context<'_, M> {
         smoother: &'s mut Smoother,
         theta: &[f64],
     ) -> Result<&'s Estimate, SmootherError> {
-        let noise = self.noise_at(theta);
-        smoother.run(self.model, &self.problem(theta, &noise))
+        self.filter(smoother, theta, true)
     }
 
     /// Runs the filter at θ, or the smoother if `smoothed` ([`Smoother::filter`]).
