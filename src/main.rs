@@ -655,6 +655,9 @@ fn run(cli: Cli) -> Result<()> {
                      benchmark's figure)"
                 );
             }
+            if let Some(a) = &s.best_alignment {
+                println!("{}", a.sentence());
+            }
             telemark::formats::output::write_atomic(&out.join("score.json"), |w| {
                 serde_json::to_writer_pretty(&mut *w, &s).map_err(std::io::Error::other)?;
                 writeln!(w)

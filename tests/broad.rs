@@ -72,4 +72,12 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
         (0.5..=2.0).contains(&normalised),
         "RMS(error/σ) {normalised}"
     );
+    // The clocks' diagnostic: the estimate agrees best with the truth 1.25 samples (4.4 ms)
+    // earlier, 0.61° total there (README); a lag near zero or beyond two samples would mean
+    // the estimate's timing (the gyro's interpolation, the magnetometer's delay) had moved.
+    let best = &score["best_alignment"];
+    let lag = best["lag_samples"].as_f64().expect("a lag");
+    assert!((0.5..=2.0).contains(&lag), "lag {lag} samples");
+    let aligned = best["total"]["rmse_deg"].as_f64().expect("a number");
+    assert!(aligned < 0.9 * rmse("total"), "{aligned}° aligned");
 }

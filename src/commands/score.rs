@@ -12,6 +12,14 @@
 //! frame; an estimate whose north is the calibrated field's differs from it by a constant there,
 //! which adds to every heading error. The scores with that constant turned out are given too,
 //! never in place of the benchmark's.
+//!
+//! A second diagnostic: the truth's clock. An optical system and an IMU sampled by different
+//! devices may be offset by a few milliseconds, and against a truth offset by one sample an
+//! estimate's error in fast motion grows by the rotation in that sample (2.9° at 14 rad/s and
+//! 285.7 Hz). The estimate at sample k is scored against the truth of `k − lag` (interpolated
+//! between samples) for lags from −4 to 4 samples in quarter samples, over the movement samples
+//! whose truth has no gap within 5 samples, and the lag with the least total RMSE is reported
+//! with its figures: how much of an error is the clocks', never the benchmark's figure.
 
 use std::path::Path;
 
@@ -61,6 +69,149 @@ pub struct Score {
     /// Total and heading RMSE, degrees, with that offset turned out of the estimate.
     pub total_without_offset_deg: Option<f64>,
     pub heading_without_offset_deg: Option<f64>,
+    /// The scores at the truth's best lag (`None` if no movement sample has a truth without
+    /// gaps within [`MAX_LAG`] + 1 samples).
+    pub best_alignment: Option<Alignment>,
+}
+
+/// The estimate scored against the truth `lag_samples` earlier (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Alignment {
+    pub lag_samples: f64,
+    /// The lag in milliseconds, from the recording's sampling interval.
+    pub lag_ms: f64,
+    /// Movement samples scored (those whose truth has no gap near them).
+    pub samples: usize,
+    pub total: Measure,
+    pub heading: Measure,
+    pub inclination: Measure,
+    /// The total RMSE at lag 0 over the same samples, for comparison.
+    pub total_unshifted_deg: f64,
+}
+
+/// The largest lag of the truth scanned, samples.
+pub const MAX_LAG: f64 = 4.0;
+/// The scan's step, samples.
+const LAG_STEP: f64 = 0.25;
+
+impl Alignment {
+    /// The diagnostic as a sentence.
+    pub fn sentence(&self) -> String {
+        let normalised = |m: &Measure| {
+            m.rms_normalised
+                .map_or_else(String::new, |r| format!(" (RMS error/σ {r:.2})"))
+        };
+        format!(
+            "  against the truth {:.2} samples ({:.1} ms) earlier the errors are least: total \
+             {:.2}°{}, heading {:.2}°{}, inclination {:.2}°{} over {} movement samples (total \
+             {:.2}° unshifted; a diagnostic of the two clocks, not the benchmark's figure)",
+            self.lag_samples,
+            self.lag_ms,
+            self.total.rmse_deg,
+            normalised(&self.total),
+            self.heading.rmse_deg,
+            normalised(&self.heading),
+            self.inclination.rmse_deg,
+            normalised(&self.inclination),
+            self.samples,
+            self.total_unshifted_deg,
+        )
+    }
+}
+
+/// Sums of squared errors (and of squared errors over their σ) of the three measures.
+#[derive(Default, Clone, Copy)]
+struct Sums {
+    sq: [f64; 3],
+    sq_norm: [f64; 3],
+    n: usize,
+}
+
+impl Sums {
+    fn add(&mut self, e: [f64; 3], std: Option<[f64; 3]>) {
+        for m in 0..3 {
+            self.sq[m] += e[m] * e[m];
+            if let Some(s) = std {
+                self.sq_norm[m] += (e[m].to_degrees() / s[m]).powi(2);
+            }
+        }
+        self.n += 1;
+    }
+
+    fn measure(&self, m: usize, with_std: bool) -> Measure {
+        let n = self.n as f64;
+        Measure {
+            rmse_deg: (self.sq[m] / n).sqrt().to_degrees(),
+            rms_normalised: with_std.then(|| (self.sq_norm[m] / n).sqrt()),
+        }
+    }
+}
+
+/// The truth between samples `k` and `k + 1` at fraction `f`, normalised linear interpolation
+/// on the shorter arc (`None` in a gap).
+fn truth_between(truth: &[Option<[f64; 4]>], k: usize, f: f64) -> Option<[f64; 4]> {
+    let a = normalised(truth[k]?);
+    if f == 0.0 {
+        return Some(a);
+    }
+    let b = normalised(truth.get(k + 1).copied()??);
+    let sign = if a.iter().zip(&b).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    Some(normalised(std::array::from_fn(|i| {
+        (1.0 - f) * a[i] + f * sign * b[i]
+    })))
+}
+
+/// The scan of the truth's lag (see the module docs) over the `moving` samples, with the
+/// estimate `estimate` and σ `std` (degrees) per sample; `dt` the sampling interval, s.
+fn best_alignment(
+    estimate: &[[f64; 4]],
+    truth: &[Option<[f64; 4]>],
+    std: Option<&[[f64; 3]]>,
+    moving: &[bool],
+    dt: f64,
+) -> Option<Alignment> {
+    let reach = MAX_LAG as usize + 1;
+    let n = truth.len();
+    let scored: Vec<usize> = (reach..n.saturating_sub(reach))
+        .filter(|&k| moving[k] && (k - reach..=k + reach).all(|j| truth[j].is_some()))
+        .collect();
+    if scored.is_empty() {
+        return None;
+    }
+    let steps = (MAX_LAG / LAG_STEP).round() as i64;
+    let at_lag = |lag: f64| {
+        let mut sums = Sums::default();
+        for &k in &scored {
+            // The truth at k − lag: between samples ⌊k − lag⌋ and the next.
+            let at = k as f64 - lag;
+            let base = at.floor();
+            let Some(t) = truth_between(truth, base as usize, at - base) else {
+                continue;
+            };
+            sums.add(errors(estimate[k], t), std.map(|s| s[k]));
+        }
+        sums
+    };
+    let (lag, sums) = (-steps..=steps)
+        .map(|i| {
+            let lag = i as f64 * LAG_STEP;
+            (lag, at_lag(lag))
+        })
+        .min_by(|a, b| a.1.sq[0].total_cmp(&b.1.sq[0]))?;
+    let with_std = std.is_some();
+    Some(Alignment {
+        lag_samples: lag,
+        lag_ms: lag * dt * 1e3,
+        samples: sums.n,
+        total: sums.measure(0, with_std),
+        heading: sums.measure(1, with_std),
+        inclination: sums.measure(2, with_std),
+        total_unshifted_deg: at_lag(0.0).measure(0, false).rmse_deg,
+    })
 }
 
 /// The signed rotation about the vertical of an error quaternion, rad.
@@ -142,7 +293,9 @@ fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>> {
 pub fn score(recording: &Path, out: &Path, frame: TruthFrame) -> Result<Score> {
     let truth = columns(
         recording,
-        &["truth_qw", "truth_qx", "truth_qy", "truth_qz", "movement"],
+        &[
+            "truth_qw", "truth_qx", "truth_qy", "truth_qz", "movement", "time_s",
+        ],
     )?;
     let attitude = out.join("attitude.csv");
     let est = columns(&attitude, &["q_w", "q_x", "q_y", "q_z"])?;
@@ -184,46 +337,39 @@ pub fn score(recording: &Path, out: &Path, frame: TruthFrame) -> Result<Score> {
         })
         .collect();
     let offset = (!at_rest.is_empty()).then(|| at_rest.iter().sum::<f64>() / at_rest.len() as f64);
-    let (mut sq, mut sq_norm, mut sq_turned, mut n) = ([0.0; 3], [0.0; 3], [0.0; 2], 0usize);
-    for k in 0..truth[0].len() {
-        let Some(t) = truth_at(k) else { continue };
-        if truth[4][k] != 1.0 {
-            continue;
-        }
-        let q = estimate_at(k);
+    let n = truth[0].len();
+    let estimates: Vec<[f64; 4]> = (0..n).map(estimate_at).collect();
+    let truths: Vec<Option<[f64; 4]>> = (0..n).map(truth_at).collect();
+    let stds: Option<Vec<[f64; 3]>> = std
+        .as_ref()
+        .map(|s| (0..n).map(|k| [s[0][k], s[1][k], s[2][k]]).collect());
+    let moving: Vec<bool> = truth[4].iter().map(|&m| m == 1.0).collect();
+    let (mut sums, mut turned) = (Sums::default(), Sums::default());
+    for k in (0..n).filter(|&k| moving[k]) {
+        let Some(t) = truths[k] else { continue };
         if let Some(d) = offset {
-            let e = errors(mul(about_vertical(-d), q), t);
-            sq_turned[0] += e[0] * e[0];
-            sq_turned[1] += e[1] * e[1];
+            turned.add(errors(mul(about_vertical(-d), estimates[k]), t), None);
         }
-        let e = errors(q, t);
-        for m in 0..3 {
-            sq[m] += e[m] * e[m];
-            if let Some(s) = &std {
-                sq_norm[m] += (e[m].to_degrees() / s[m][k]).powi(2);
-            }
-        }
-        n += 1;
+        sums.add(errors(estimates[k], t), stds.as_ref().map(|s| s[k]));
     }
-    if n == 0 {
+    if sums.n == 0 {
         bail!(
             "{}: no sample with movement = 1 and a truth quaternion",
             recording.display()
         );
     }
-    let measure = |m: usize| Measure {
-        rmse_deg: (sq[m] / n as f64).sqrt().to_degrees(),
-        rms_normalised: std.as_ref().map(|_| (sq_norm[m] / n as f64).sqrt()),
-    };
-    let turned = |m: usize| offset.map(|_| (sq_turned[m] / n as f64).sqrt().to_degrees());
+    let dt = (truth[5][n - 1] - truth[5][0]) / (n - 1).max(1) as f64;
+    let with_std = stds.is_some();
+    let turned_rmse = |m: usize| offset.map(|_| turned.measure(m, false).rmse_deg);
     Ok(Score {
-        samples: n,
-        total: measure(0),
-        heading: measure(1),
-        inclination: measure(2),
+        samples: sums.n,
+        total: sums.measure(0, with_std),
+        heading: sums.measure(1, with_std),
+        inclination: sums.measure(2, with_std),
         rest_heading_offset_deg: offset.map(f64::to_degrees),
-        total_without_offset_deg: turned(0),
-        heading_without_offset_deg: turned(1),
+        total_without_offset_deg: turned_rmse(0),
+        heading_without_offset_deg: turned_rmse(1),
+        best_alignment: best_alignment(&estimates, &truths, stds.as_deref(), &moving, dt),
     })
 }
 
@@ -263,6 +409,41 @@ mod tests {
         );
         assert!((signed_heading(e) - d).abs() < 1e-12);
         assert!((signed_heading(e.map(|v| -v)) - d).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_scan_finds_a_truth_one_and_a_half_samples_late_and_scores_it_exactly() {
+        // A turn at 2 rad/s about a tilted axis sampled every 5 ms; the truth's sample j
+        // holds the attitude of sample j + 1.5, so the estimate at k agrees with the truth
+        // 1.5 samples earlier (between samples, where the interpolation is exact by symmetry).
+        let (rate, dt) = (2.0, 0.005);
+        let axis = {
+            let a = [0.3, -0.5, 0.8];
+            let n = a.iter().map(|v: &f64| v * v).sum::<f64>().sqrt();
+            a.map(|v| v / n)
+        };
+        let attitude = |s: f64| mul(axis_angle(axis, rate * dt * s), [0.9, 0.1, 0.3, -0.2]);
+        let n = 400;
+        let estimate: Vec<[f64; 4]> = (0..n).map(|k| normalised(attitude(k as f64))).collect();
+        let mut truth: Vec<Option<[f64; 4]>> =
+            (0..n).map(|j| Some(attitude(j as f64 + 1.5))).collect();
+        // A gap: the samples within 5 of it are not scored.
+        truth[200] = None;
+        let moving = vec![true; n];
+        let std = vec![[0.1, 0.1, 0.1]; n];
+        let a = best_alignment(&estimate, &truth, Some(&std), &moving, dt).expect("scored");
+        assert_eq!(a.lag_samples, 1.5);
+        assert!((a.lag_ms - 7.5).abs() < 1e-9, "{}", a.lag_ms);
+        assert_eq!(a.samples, n - 2 * 5 - 11);
+        assert!(a.total.rmse_deg < 1e-6, "{}", a.total.rmse_deg);
+        let unshifted = (1.5 * rate * dt).to_degrees();
+        assert!(
+            (a.total_unshifted_deg - unshifted).abs() < 1e-6,
+            "{} against {unshifted}",
+            a.total_unshifted_deg
+        );
+        // Without a movement sample clear of gaps there is nothing to scan.
+        assert!(best_alignment(&estimate, &truth, None, &vec![false; n], dt).is_none());
     }
 
     #[test]
