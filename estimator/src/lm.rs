@@ -42,6 +42,7 @@
 
 mod cramer_rao;
 mod qp;
+mod run;
 mod secant;
 #[cfg(test)]
 mod tests;
@@ -49,7 +50,7 @@ mod tests;
 pub use cramer_rao::{CorrelatedPair, CramerRao, CramerRaoError, CramerRaoSettings, cramer_rao};
 
 use faer::Mat;
-use secant::CurvatureTracker;
+use run::Run;
 
 /// A cost to be minimised: a negative log-likelihood (up to a constant) for the Cramér-Rao bounds
 /// to be meaningful.
@@ -695,177 +696,9 @@ pub fn minimize<O: Objective + ?Sized>(
         evaluations: 0,
         derivative_evaluations: 0,
     };
-
-    let Ok(mut point) = obj.point(theta0.to_vec(), None)? else {
+    let Ok(point) = obj.point(theta0.to_vec(), None)? else {
         return Err(LmError::NonFiniteStart);
     };
-
-    let mut damping = settings.initial_damping;
-    let mut nu = 2.0;
-    let mut iterations = 0;
-    let mut log = Vec::new();
-    let mut last_trial_non_finite = false;
-    // The final point when its derivatives are skipped: θ and its cost.
-    let mut bare: Option<(Vec<f64>, f64)> = None;
-    let mut d = scaling(&point.information, settings.diagonal_floor);
     let log_std = obj.objective.log_std_entries();
-    let mut tracker = CurvatureTracker::default();
-    // The current point has just been reached and not yet tested by its remaining decrease.
-    let mut fresh_point = false;
-    let mut provisional = false;
-
-    let status = loop {
-        if iterations >= settings.max_iterations {
-            break Status::MaxIterations;
-        }
-        if damping > settings.max_damping {
-            break Status::Stalled;
-        }
-
-        // The model's curvature: the information, corrected along the last steps.
-        let curvature = tracker.curvature(&point);
-        let tolerance =
-            (settings.cost_tolerance * point.cost.abs()).max(settings.decrease_tolerance);
-        if std::mem::take(&mut fresh_point)
-            && settings.decrease_tolerance > 0.0
-            && !point.relaxed
-            && remaining_decrease(&point, &curvature, bounds, &log_std)
-                <= NEGLIGIBLE_REMAINDER * settings.decrease_tolerance
-        {
-            break Status::Converged {
-                reason: ConvergenceReason::CostChange,
-            };
-        }
-        let mut damped = curvature.clone();
-        for (i, di) in d.iter().enumerate() {
-            damped[(i, i)] += damping * di;
-        }
-        let (delta, trial, qp_failure) = match propose(&point, &damped, bounds, &log_std) {
-            Ok((delta, trial)) => (delta, Some(trial), None),
-            Err(failure) => (Vec::new(), None, Some(failure.to_string())),
-        };
-        let step_norm = scaled_norm(&d, &delta);
-        let predicted = -model(&curvature, &point.gradient, &delta);
-        let tiny = step_norm
-            <= settings.step_tolerance * (scaled_norm(&d, &point.theta) + settings.step_tolerance);
-        if trial.is_some() && tiny && !last_trial_non_finite {
-            break Status::Converged {
-                reason: ConvergenceReason::StepSize,
-            };
-        }
-        let failure = match qp_failure {
-            Some(failure) => Some(failure),
-            // Only an inaccurate QP solution predicts no decrease for a non-negligible step.
-            None if predicted.is_nan() || predicted <= 0.0 => {
-                Some("no predicted decrease".to_owned())
-            }
-            None => None,
-        };
-        let trial = match (trial, failure) {
-            (Some(trial), None) => trial,
-            (_, failure) => {
-                log.push(IterationRecord::qp_failed(
-                    iterations,
-                    point.cost,
-                    damping,
-                    failure.unwrap_or_default(),
-                ));
-                damping *= nu;
-                nu *= 2.0;
-                continue;
-            }
-        };
-        if obj.evaluations + 2 > settings.max_evaluations {
-            break Status::MaxEvaluations;
-        }
-
-        let eval = obj.cost(&trial, settings.trial_derivatives)?;
-        let actual = point.cost - eval.cost;
-        let gain = if eval.cost.is_finite() {
-            actual / predicted
-        } else {
-            f64::NEG_INFINITY
-        };
-        let accepted = gain > settings.min_gain_ratio && actual > 0.0;
-        let mut record = IterationRecord {
-            iteration: iterations,
-            cost_before: point.cost,
-            cost: eval.cost,
-            damping,
-            step: delta,
-            step_norm,
-            predicted_decrease: predicted,
-            gain_ratio: if eval.cost.is_finite() {
-                gain
-            } else {
-                f64::NAN
-            },
-            accepted,
-            rejection: None,
-            active_bounds: (0..n)
-                .filter(|&i| trial[i] <= bounds.lower[i] || trial[i] >= bounds.upper[i])
-                .collect(),
-        };
-
-        if !accepted {
-            last_trial_non_finite = !eval.cost.is_finite();
-            record.rejection = Some(if last_trial_non_finite {
-                Rejection::NonFiniteCost
-            } else {
-                Rejection::InsufficientDecrease
-            });
-            log.push(record);
-            damping *= nu;
-            nu *= 2.0;
-            continue;
-        }
-        log.push(record);
-        last_trial_non_finite = false;
-        iterations += 1;
-        damping *= (1.0 - (2.0 * gain - 1.0).powi(3)).max(1.0 / 3.0);
-        nu = 2.0;
-        let converged = if actual <= tolerance && predicted <= tolerance {
-            Some(ConvergenceReason::CostChange)
-        } else if tiny {
-            Some(ConvergenceReason::StepSize)
-        } else {
-            None
-        };
-        if let (Some(reason), false) = (converged, settings.final_derivatives) {
-            bare = Some((trial, eval.cost));
-            break Status::Converged { reason };
-        }
-        if settings.provisional_end
-            && !settings.final_derivatives
-            && settings.decrease_tolerance > 0.0
-            && !point.relaxed
-        {
-            let short =
-                (remaining_decrease(&point, &curvature, bounds, &log_std) - predicted).max(0.0);
-            let model_error = (actual - predicted).powi(2) / predicted;
-            if short + model_error <= NEGLIGIBLE_REMAINDER * settings.decrease_tolerance {
-                bare = Some((trial, eval.cost));
-                provisional = true;
-                break Status::Converged {
-                    reason: ConvergenceReason::CostChange,
-                };
-            }
-        }
-        match obj.point(trial, Some(eval))? {
-            Ok(next) => {
-                tracker.accepted(gain, &point, &next);
-                point = next;
-                fresh_point = true;
-            }
-            Err(()) => break Status::NonFiniteDerivatives,
-        }
-        d = scaling(&point.information, settings.diagonal_floor);
-        if let Some(reason) = converged {
-            break Status::Converged { reason };
-        }
-    };
-
-    let mut fit = Fit::at(point, bare, status, iterations, &obj, damping, log);
-    fit.provisional = provisional;
-    Ok(fit)
+    Run::new(point, settings, bounds, log_std).iterate(&mut obj)
 }
