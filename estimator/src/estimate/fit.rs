@@ -163,32 +163,11 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
         )?;
         let mut start = start.to_vec();
         start[..first.theta.len()].copy_from_slice(&first.theta);
-        // The pseudo attitude's σ, and a disturbed output's, have no guess from the readings;
-        // the innovations of the first stage give one by moments, E[ν²] = (H P Hᵀ)_rr + σ².
         let gated_fixed = fixed.without_readings(&flags, sensors);
         let mut obj = obj.unwrap_or_else(|| {
             MlObjective::new(model, &gated_fixed, settings.mode, settings.sensitivities)
         });
-        for (a, p) in setup.noise.parameters.iter().enumerate() {
-            let (outputs, classes) = match &p.target {
-                NoiseTarget::Pseudo { outputs } => (outputs.clone(), None),
-                NoiseTarget::OutputInClasses { output, classes } => {
-                    (vec![*output], Some(classes.as_slice()))
-                }
-                _ => continue,
-            };
-            if let Some(var) =
-                obj.measurement_variance_by_moments(&first.theta, &outputs, classes)?
-            {
-                let i = setup.noise.first + a;
-                let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
-                start[i] = if var > 0.0 {
-                    (0.5 * var.ln()).clamp(lo, hi)
-                } else {
-                    lo
-                };
-            }
-        }
+        noise_by_moments(&mut obj, &first.theta, &mut start, setup)?;
         // Its smoother's storage is as large as the second stage's: freed before that starts.
         drop(obj);
         let mut rest = settings.clone();
@@ -222,6 +201,36 @@ pub(super) fn robust_fit<M: Model + ?Sized>(
         consistency,
         unexplained,
     })
+}
+
+/// The σ in `start` that have no guess from the readings — the pseudo attitude's and the
+/// disturbed outputs' — by moments of the innovations of the first stage (`obj` at its fit
+/// `theta`), `E[ν²] = (H P Hᵀ)_rr + σ²`.
+fn noise_by_moments<M: Model + ?Sized>(
+    obj: &mut MlObjective<'_, M>,
+    theta: &[f64],
+    start: &mut [f64],
+    setup: &Setup,
+) -> Result<(), EstimateError> {
+    for (a, p) in setup.noise.parameters.iter().enumerate() {
+        let (outputs, classes) = match &p.target {
+            NoiseTarget::Pseudo { outputs } => (outputs.clone(), None),
+            NoiseTarget::OutputInClasses { output, classes } => {
+                (vec![*output], Some(classes.as_slice()))
+            }
+            _ => continue,
+        };
+        if let Some(var) = obj.measurement_variance_by_moments(theta, &outputs, classes)? {
+            let i = setup.noise.first + a;
+            let (lo, hi) = (setup.bounds.lower[i], setup.bounds.upper[i]);
+            start[i] = if var > 0.0 {
+                (0.5 * var.ln()).clamp(lo, hi)
+            } else {
+                lo
+            };
+        }
+    }
+    Ok(())
 }
 
 /// Rounds of the rule of [`robust`] on `base` from `fit` with the readings `flags` excludes:
