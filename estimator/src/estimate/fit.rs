@@ -398,6 +398,7 @@ pub(super) fn finish<M: Model + ?Sized>(
     if let Err(e) = &cr {
         warnings.push(format!("no Cramér-Rao bounds: {e}"));
     }
+    warnings.extend(bound_note(setup, &fit.theta, &at_bound));
     if !fit.converged {
         warnings.push(format!("not converged: {}", fit.status));
     }
@@ -541,6 +542,33 @@ fn final_pass<M: Model + ?Sized>(
 }
 
 /// One sentence on the excluded disturbances.
+/// A sentence on the model parameters that ended on a bound the user left open (not the noise,
+/// whose σ at a bound the reports show): the recording does not determine them within their
+/// range, or they take up what the model does not describe. On BROAD's fast-translation trial
+/// 15, which the board turns through few orientations, a magnetometer scale factor of
+/// `imu_9d` ran to −50 % and the estimate was `ok` without a word.
+fn bound_note(setup: &Setup, theta: &[f64], at_bound: &[bool]) -> Option<String> {
+    let b = &setup.bounds;
+    let ended: Vec<String> = (setup.nx..setup.noise.first)
+        .filter(|&i| at_bound[i] && b.lower[i] < b.upper[i])
+        .map(|i| {
+            let side = if theta[i] <= b.lower[i] {
+                "lower"
+            } else {
+                "upper"
+            };
+            format!("{} ended at its {side} bound, {}", setup.names[i], theta[i])
+        })
+        .collect();
+    (!ended.is_empty()).then(|| {
+        format!(
+            "{}: a parameter on its bound is either not determined by the recording within its \
+             range or takes up what the model does not describe, and has no σ",
+            ended.join("; ")
+        )
+    })
+}
+
 fn disturbance_note(d: &[Disturbance]) -> String {
     let samples: usize = d.iter().map(|s| s.samples).sum();
     let listed: Vec<String> = d

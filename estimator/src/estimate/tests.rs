@@ -882,9 +882,21 @@ fn a_bound_inside_the_true_value_stops_the_estimate_and_is_flagged() {
     assert_eq!(r.sigma[i], None);
     assert_eq!(r.at_bound[..12].iter().filter(|b| **b).count(), 1);
     assert!(r.converged, "{:?}", r.status);
+    let said = format!(
+        "mag_bias_x ended at its {} bound",
+        if truth[i] > 0.0 { "upper" } else { "lower" }
+    );
+    assert!(
+        r.warnings
+            .iter()
+            .any(|w| w.starts_with(&said) && w.contains("has no σ")),
+        "{:?}",
+        r.warnings
+    );
     // Without the bound the estimate lies beyond it.
     let free = case.estimate(&Settings::default());
     assert!(!free.at_bound[i]);
+    assert!(!free.warnings.iter().any(|w| w.contains("on its bound")));
     assert!((free.theta[i] - truth[i]).abs() < 1.0);
 }
 
