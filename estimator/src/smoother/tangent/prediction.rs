@@ -7,7 +7,8 @@ use telemark_models::{DynamicsOutputs, Model, Point, SecondOutputs};
 
 use super::{Tangent, add_parameter_columns, add_rank_one, add_symmetric_part, congruence};
 use crate::smoother::linalg::{self, mul, mul_add};
-use crate::smoother::{Estimate, Noise, NoiseDirections, Problem, all_finite, stage_input};
+use crate::smoother::rk4::stage_input;
+use crate::smoother::{Estimate, Noise, NoiseDirections, Problem, all_finite};
 
 const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
 const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
