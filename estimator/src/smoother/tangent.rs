@@ -59,6 +59,8 @@ mod split;
 
 use telemark_models::{Model, Point};
 
+#[cfg(doc)]
+use super::Noise;
 use super::linalg::{self, mul, mul_add};
 use super::{Estimate, Problem, SmootherError, all_finite, noise_classes};
 
