@@ -357,23 +357,13 @@ fn run(cli: Cli) -> Result<()> {
             out,
             truth_frame,
         } => {
-            use telemark::commands::score::score;
+            use telemark::commands::score::{described, score};
             let s = score(&recording, &out, truth_frame.parse()?)?;
-            let normalised = |m: &telemark::commands::score::Measure| {
-                m.rms_normalised
-                    .map_or_else(String::new, |r| format!(" (RMS error/σ {r:.2})"))
-            };
             println!(
-                "{}: over {} movement samples, RMS error total {:.2}°{}, heading {:.2}°{}, \
-                 inclination {:.2}°{}",
+                "{}: over {} movement samples, RMS error {}",
                 recording.display(),
                 s.samples,
-                s.total.rmse_deg,
-                normalised(&s.total),
-                s.heading.rmse_deg,
-                normalised(&s.heading),
-                s.inclination.rmse_deg,
-                normalised(&s.inclination)
+                described(&s.total, &s.heading, &s.inclination)
             );
             if let (Some(o), Some(t), Some(h)) = (
                 s.rest_heading_offset_deg,

@@ -94,25 +94,36 @@ pub const MAX_LAG: f64 = 4.0;
 /// The scan's step, samples.
 const LAG_STEP: f64 = 0.25;
 
+impl Measure {
+    /// The RMSE and, where the σ were given, RMS(error/σ), as a user reads them.
+    fn described(&self) -> String {
+        match self.rms_normalised {
+            Some(r) => format!("{:.2}° (RMS error/σ {r:.2})", self.rmse_deg),
+            None => format!("{:.2}°", self.rmse_deg),
+        }
+    }
+}
+
+/// "total …, heading …, inclination …" of the three measures.
+pub fn described(total: &Measure, heading: &Measure, inclination: &Measure) -> String {
+    format!(
+        "total {}, heading {}, inclination {}",
+        total.described(),
+        heading.described(),
+        inclination.described()
+    )
+}
+
 impl Alignment {
     /// The diagnostic as a sentence.
     pub fn sentence(&self) -> String {
-        let normalised = |m: &Measure| {
-            m.rms_normalised
-                .map_or_else(String::new, |r| format!(" (RMS error/σ {r:.2})"))
-        };
         format!(
-            "  against the truth {:.2} samples ({:.1} ms) earlier the errors are least: total \
-             {:.2}°{}, heading {:.2}°{}, inclination {:.2}°{} over {} movement samples (total \
-             {:.2}° unshifted; a diagnostic of the two clocks, not the benchmark's figure)",
+            "  against the truth {:.2} samples ({:.1} ms) earlier the errors are least: {} over \
+             {} movement samples (total {:.2}° unshifted; a diagnostic of the two clocks, not \
+             the benchmark's figure)",
             self.lag_samples,
             self.lag_ms,
-            self.total.rmse_deg,
-            normalised(&self.total),
-            self.heading.rmse_deg,
-            normalised(&self.heading),
-            self.inclination.rmse_deg,
-            normalised(&self.inclination),
+            described(&self.total, &self.heading, &self.inclination),
             self.samples,
             self.total_unshifted_deg,
         )
