@@ -15,7 +15,7 @@
 //!
 //! A second diagnostic: the truth's clock. An optical system and an IMU sampled by different
 //! devices may be offset by a few milliseconds, and against a truth offset by one sample an
-//! estimate's error in fast motion grows by the rotation in that sample (2.9° at 14 rad/s and
+//! estimate's error in fast motion grows by the rotation in that sample (2.8° at 14 rad/s and
 //! 285.7 Hz). The estimate at sample k is scored against the truth of `k − lag` (interpolated
 //! between samples) for lags from −4 to 4 samples in quarter samples, over the movement samples
 //! whose truth has no gap within 5 samples, and the lag with the least total RMSE is reported
