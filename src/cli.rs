@@ -119,19 +119,8 @@ pub(crate) enum Command {
             allow_hyphen_values = true
         )]
         bounds: Vec<String>,
-        /// Unit of the gyro columns: rad/s or deg/s.
-        #[arg(long, default_value = "rad/s")]
-        gyro_unit: String,
-        /// Unit of the accelerometer columns: m/s^2, g or mg.
-        #[arg(long, default_value = "m/s^2")]
-        acc_unit: String,
-        /// Unit of the magnetometer columns: uT, nT, mG or gauss.
-        #[arg(long, default_value = "uT")]
-        mag_unit: String,
-        /// The body's x, y, z as the file's axes, for all three sensors: `-y,x,z` for a sensor
-        /// turned by 90° about z (a ski's body: x to the tip, y right, z down through the sole).
-        #[arg(long, default_value = "x,y,z", allow_hyphen_values = true)]
-        axes: String,
+        #[command(flatten)]
+        columns: ColumnArgs,
         /// Levenberg-Marquardt iteration limit (default 50); a run that hits it is reported
         /// as not converged, with its best iterate.
         #[arg(long)]
@@ -213,19 +202,8 @@ pub(crate) enum Command {
         /// one file per jump, numbered before the extensions (p.phases.toml → p-01.phases.toml, …).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
-        /// Unit of the gyro columns: rad/s or deg/s.
-        #[arg(long, default_value = "rad/s")]
-        gyro_unit: String,
-        /// Unit of the accelerometer columns: m/s^2, g or mg.
-        #[arg(long, default_value = "m/s^2")]
-        acc_unit: String,
-        /// Unit of the magnetometer columns: uT, nT, mG or gauss.
-        #[arg(long, default_value = "uT")]
-        mag_unit: String,
-        /// The body's x, y, z as the file's axes, for all three sensors: `-y,x,z` for a sensor
-        /// turned by 90° about z (a ski's body: x to the tip, y right, z down through the sole).
-        #[arg(long, default_value = "x,y,z", allow_hyphen_values = true)]
-        axes: String,
+        #[command(flatten)]
+        columns: ColumnArgs,
     },
     /// Score an orientation estimate (OUT of `estimate` without --hill) against the truth
     /// columns of its recording (truth_qw..truth_qz, movement) with the BROAD benchmark's
@@ -245,6 +223,25 @@ pub(crate) enum Command {
         /// A catalogue key.
         key: Option<String>,
     },
+}
+
+/// How a recording's sensor columns are read (`phases` and `estimate`): their units and the
+/// body's axes.
+#[derive(clap::Args)]
+pub(crate) struct ColumnArgs {
+    /// Unit of the gyro columns: rad/s or deg/s.
+    #[arg(long, default_value = "rad/s")]
+    pub(crate) gyro_unit: String,
+    /// Unit of the accelerometer columns: m/s^2, g or mg.
+    #[arg(long, default_value = "m/s^2")]
+    pub(crate) acc_unit: String,
+    /// Unit of the magnetometer columns: uT, nT, mG or gauss.
+    #[arg(long, default_value = "uT")]
+    pub(crate) mag_unit: String,
+    /// The body's x, y, z as the file's axes, for all three sensors: `-y,x,z` for a sensor
+    /// turned by 90° about z (a ski's body: x to the tip, y right, z down through the sole).
+    #[arg(long, default_value = "x,y,z", allow_hyphen_values = true)]
+    pub(crate) axes: String,
 }
 
 /// The noise options of `estimate`.

@@ -298,18 +298,15 @@ fn run(cli: Cli) -> Result<()> {
             recording,
             hill,
             out,
-            gyro_unit,
-            acc_unit,
-            mag_unit,
-            axes,
+            columns,
         } => {
             use telemark::commands::detect_jumps;
             use telemark::formats::{hill::resolve_hill, phases::write_phases, recording};
             let units = recording::Units {
-                gyro: gyro_unit.parse()?,
-                acc: acc_unit.parse()?,
-                mag: mag_unit.parse()?,
-                axes: axes.parse()?,
+                gyro: columns.gyro_unit.parse()?,
+                acc: columns.acc_unit.parse()?,
+                mag: columns.mag_unit.parse()?,
+                axes: columns.axes.parse()?,
             };
             let hill = resolve_hill(&hill)?;
             let rec = recording::load_recording(&recording, units)?;
@@ -395,10 +392,7 @@ fn run(cli: Cli) -> Result<()> {
             cost,
             sensitivities,
             bounds,
-            gyro_unit,
-            acc_unit,
-            mag_unit,
-            axes,
+            columns,
             max_iterations,
             noise,
             max_gap,
@@ -414,10 +408,10 @@ fn run(cli: Cli) -> Result<()> {
                 cost,
                 sensitivities,
                 bounds,
-                gyro_unit,
-                acc_unit,
-                mag_unit,
-                axes,
+                gyro_unit: columns.gyro_unit,
+                acc_unit: columns.acc_unit,
+                mag_unit: columns.mag_unit,
+                axes: columns.axes,
                 max_iterations,
                 noise: noise.options(),
                 max_gap,
