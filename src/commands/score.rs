@@ -207,12 +207,14 @@ fn best_alignment(
         }
         sums
     };
-    let (lag, sums) = (-steps..=steps)
+    let scan: Vec<(f64, Sums)> = (-steps..=steps)
         .map(|i| {
             let lag = i as f64 * LAG_STEP;
             (lag, at_lag(lag))
         })
-        .min_by(|a, b| a.1.sq[0].total_cmp(&b.1.sq[0]))?;
+        .collect();
+    let unshifted = scan[steps as usize].1;
+    let &(lag, sums) = scan.iter().min_by(|a, b| a.1.sq[0].total_cmp(&b.1.sq[0]))?;
     let with_std = std.is_some();
     Some(Alignment {
         lag_samples: lag,
@@ -221,7 +223,7 @@ fn best_alignment(
         total: sums.measure(0, with_std),
         heading: sums.measure(1, with_std),
         inclination: sums.measure(2, with_std),
-        total_unshifted_deg: at_lag(0.0).measure(0, false).rmse_deg,
+        total_unshifted_deg: unshifted.measure(0, false).rmse_deg,
     })
 }
 
