@@ -1,7 +1,7 @@
 //! A real recording with optical truth (BROAD, Laidig et al. 2021, CC-BY-4.0; see
 //! `data/broad/README.md`): `telemark estimate` without a hill and `telemark score` as a user
-//! runs them, on the slow-rotation trial (the other two trials are measured in README; each
-//! takes about a minute).
+//! runs them, on the slow-rotation trial and the fast combined one (trial 29, the magnet, is
+//! measured in README; each takes half a minute to a minute).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -17,18 +17,34 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
+/// `telemark estimate` and `telemark score` on `data/broad/<name>` as a user runs them (in
+/// `dir`): the output directory and its `score.json`.
+fn estimate_and_score(name: &str, dir: &Path) -> (std::path::PathBuf, serde_json::Value) {
+    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/broad")
+        .join(name);
+    let out = dir.join("est");
+    for args in [
+        &["estimate", s(&trial), "--out", s(&out)][..],
+        &["score", s(&trial), s(&out)][..],
+    ] {
+        let run = telemark(args);
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+    }
+    let score =
+        serde_json::from_str(&std::fs::read_to_string(out.join("score.json")).expect("score"))
+            .expect("json");
+    (out, score)
+}
+
 #[test]
 fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
-    let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/broad/02_undisturbed_slow_rotation_B.csv.gz");
     let dir = tempfile::tempdir().expect("temp dir");
-    let out = dir.path().join("est");
-    let run = telemark(&["estimate", s(&trial), "--out", s(&out)]);
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    let (out, score) = estimate_and_score("02_undisturbed_slow_rotation_B.csv.gz", dir.path());
     for f in [
         "attitude.csv",
         "orientation_std.csv",
@@ -43,15 +59,6 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     // One row per recorded sample (53 240, none missing).
     assert_eq!(attitude.lines().count(), 53_240 + 1);
 
-    let scored = telemark(&["score", s(&trial), s(&out)]);
-    assert!(
-        scored.status.success(),
-        "{}",
-        String::from_utf8_lossy(&scored.stderr)
-    );
-    let score: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("score.json")).expect("score"))
-            .expect("json");
     let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
     assert_eq!(score["samples"], 32_280);
     // Measured 0.74° / 0.54° / 0.50° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
@@ -65,8 +72,9 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
         "inclination {}",
         rmse("inclination")
     );
-    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.63 on the
-    // total (12.9 with the σ of white noise before the couplings), the bar [0.5, 2].
+    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.29 on the
+    // total (1.63 with κ from the innovations alone, 12.9 with the σ of white noise before the
+    // couplings), the bar [0.5, 2].
     let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
     assert!(
         (0.5..=2.0).contains(&normalised),
@@ -80,4 +88,19 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     assert!((0.5..=2.0).contains(&lag), "lag {lag} samples");
     let aligned = best["total"]["rmse_deg"].as_f64().expect("a number");
     assert!(aligned < 0.9 * rmse("total"), "{aligned}° aligned");
+}
+
+#[test]
+fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (_, score) = estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path());
+    // Measured 2.21° total against VQF's 5.24°; RMS(error/σ) 1.52 (2.73 with κ from the
+    // innovations alone, the magnetometer's along its reading left out).
+    let total = score["total"]["rmse_deg"].as_f64().expect("a number");
+    assert!(total <= 0.8 * 5.24, "total {total}");
+    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
+    assert!(
+        (0.5..=2.0).contains(&normalised),
+        "RMS(error/σ) {normalised}"
+    );
 }

@@ -129,8 +129,15 @@ fn correlated_magnetometer_errors_are_admitted_by_the_corrected_sigma() {
             .map(|k| (k * 10.0).round() / 10.0)
             .collect::<Vec<_>>()
     );
-    // Measured 3.63, 1.29 and 1.09.
+    // Measured 3.70, 1.15 and 1.09; κ 49-65 but for one of 179, median 53 (with κ from the
+    // innovations alone, before the magnetometer's along its reading: 1.34, median 41).
     assert!(rms(plain) > 2.5, "the white model is overconfident");
-    assert!((0.7..1.5).contains(&rms(corrected)));
+    assert!((0.8..1.3).contains(&rms(corrected)));
     assert!((0.7..1.3).contains(&rms(white)));
+    kappas.sort_by(f64::total_cmp);
+    let median = kappas[kappas.len() / 2];
+    assert!(
+        (0.7 * exact..1.5 * exact).contains(&median),
+        "the magnetometer's κ {median:.0} against the readings' {exact:.0}"
+    );
 }

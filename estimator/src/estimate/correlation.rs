@@ -18,10 +18,21 @@
 //! median, on simulated AR(1) errors with κ = 66). So κ is taken again from the innovations of the smoother with
 //! the variances κ times larger, which follows them less, until it settles
 //! ([`KAPPA_SETTLED`], at most [`KAPPA_ROUNDS`] rounds; on those simulated errors this
-//! brings κ to 0.3-2.7 of the readings', 0.6 in the median). On white innovations κ is 1
+//! brings κ to 0.35-2.8 of the readings', 0.6 in the median). On white innovations κ is 1
 //! within its sampling error, and is taken as 1 below 1 (the white model is then not
 //! overconfident). A slow wander at rest need not settle: the less the smoother follows it,
 //! the more of it its innovations show.
+//!
+//! One part of a three-axis sensor's error the filter cannot follow at all: the part along
+//! its reading, since turning the attitude does not change a reading's norm. Its κ is the
+//! readings' own, and each axis' κ is at least that (`along_reading_series`; on the simulated
+//! errors above κ becomes 0.75-2.7 of the readings', 0.8 in the median, and the RMS of
+//! error/σ 1.15 instead of 1.34). That the error across the reading persists as long as the
+//! error along it is an assumption, an isotropic error: on BROAD the field's inhomogeneity,
+//! the readings rotated by the optical truth, has nearly the same spread along and across
+//! the field (0.76, 0.81, 0.77 µT east, north, up on trial 02), its slow part more along it;
+//! the body's acceleration is not isotropic, and there the innovations' own κ is the larger
+//! (see README).
 
 use telemark_models::Model;
 
@@ -73,12 +84,18 @@ pub(super) fn corrected<M: Model + ?Sized>(
     theta: &[f64],
     settings: &CramerRaoSettings,
 ) -> Result<(ErrorCorrelation, Vec<f64>, Vec<f64>), EstimateError> {
+    let along_reading: Vec<Option<f64>> = obj
+        .along_reading_series(theta)?
+        .iter()
+        .map(|s| s.as_deref().map(integrated_autocorrelation))
+        .collect();
     let mut kappa = vec![1.0; setup.noise.parameters.len()];
     for _ in 0..KAPPA_ROUNDS {
         let series = obj.innovation_series(&scaled(setup, theta, &kappa))?;
         let next: Vec<f64> = series
             .iter()
-            .map(|s| integrated_autocorrelation(s))
+            .zip(&along_reading)
+            .map(|(s, along)| integrated_autocorrelation(s).max(along.unwrap_or(1.0)))
             .collect();
         let settled = next
             .iter()

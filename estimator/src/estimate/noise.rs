@@ -332,7 +332,7 @@ impl NoiseLayout {
 pub(super) const PSEUDO: [&str; 3] = ["roll", "pitch", "yaw"];
 
 /// Inputs grouped into sensors: the name up to the last `_` and the unit (`gyro_x` … → `gyro`).
-fn sensors(vars: &[Variable]) -> Vec<(String, Vec<usize>)> {
+pub(super) fn sensors(vars: &[Variable]) -> Vec<(String, Vec<usize>)> {
     let mut groups: Vec<(String, &str, Vec<usize>)> = Vec::new();
     for (i, v) in vars.iter().enumerate() {
         let stem = v.name.rsplit_once('_').map_or(v.name, |(s, _)| s);

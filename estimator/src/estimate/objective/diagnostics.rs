@@ -5,6 +5,7 @@
 use telemark_models::{Model, Point};
 
 use super::*;
+use crate::estimate::NoiseTarget;
 use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
@@ -90,6 +91,80 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             for (r, i) in observed(mask).enumerate() {
                 if let Some(a) = directions[class * ny + i] {
                     series[a].push(nu[r] / s[r * m + r].sqrt());
+                }
+            }
+        }
+        Ok(series)
+    }
+
+    /// Per noise parameter of one axis of a three-axis sensor (measured outputs named
+    /// `<sensor>_<axis>` with one unit, grouped as the inputs are), that sensor's innovation
+    /// along its predicted reading, `ĥᵀ ν_k / √(ĥᵀ S_k ĥ)` with `ĥ` the unit prediction, in
+    /// time order over the samples of the parameter's classes where all three axes are read;
+    /// `None` for every other parameter. A rotation does not change a reading's norm, so the
+    /// filter cannot follow this part of a slow error into its attitude, and its
+    /// autocorrelation is the readings' own (see [`super::super::correlation`]).
+    pub fn along_reading_series(
+        &mut self,
+        theta: &[f64],
+    ) -> Result<Vec<Option<Vec<f64>>>, EstimateError> {
+        let ny = self.ctx.ny();
+        let (model, setup) = (self.ctx.model, self.ctx.setup);
+        let layout = &setup.noise;
+        let measured = super::super::fit::sensor_outputs(model);
+        let triads: Vec<[usize; 3]> = super::super::noise::sensors(model.outputs())
+            .into_iter()
+            .filter_map(|(_, axes)| <[usize; 3]>::try_from(axes).ok())
+            .filter(|axes| axes.iter().all(|&i| measured >> i & 1 == 1))
+            .collect();
+        let triad_of = |i: usize| triads.iter().find(|t| t.contains(&i));
+        let mut series: Vec<Option<Vec<f64>>> = layout
+            .parameters
+            .iter()
+            .map(|p| match &p.target {
+                NoiseTarget::Output { output } | NoiseTarget::OutputInClasses { output, .. } => {
+                    triad_of(*output).map(|_| Vec::new())
+                }
+                NoiseTarget::Inputs { .. } | NoiseTarget::Pseudo { .. } => None,
+            })
+            .collect();
+        if series.iter().all(Option::is_none) {
+            return Ok(series);
+        }
+        let noise = layout.noise_at(theta);
+        let est = self.run_at(theta)?;
+        for k in 0..est.len() {
+            let mask = est.observed(k);
+            let m = mask.count_ones() as usize;
+            let class = noise.class_of(k);
+            let (s, nu) = (est.innovation_cov(k), est.innovation(k));
+            let values = setup.measurements.values(k);
+            let row = |i: usize| observed(mask).position(|j| j == i);
+            for triad in &triads {
+                let Some(rows) = triad.iter().map(|&i| row(i)).collect::<Option<Vec<_>>>() else {
+                    continue;
+                };
+                let predicted: Vec<f64> = triad
+                    .iter()
+                    .zip(&rows)
+                    .map(|(&i, &r)| values[i] - nu[r])
+                    .collect();
+                let norm = predicted.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if norm == 0.0 {
+                    continue;
+                }
+                let unit: Vec<f64> = predicted.iter().map(|v| v / norm).collect();
+                let along: f64 = unit.iter().zip(&rows).map(|(u, &r)| u * nu[r]).sum();
+                let variance: f64 = (0..3)
+                    .flat_map(|a| (0..3).map(move |b| (a, b)))
+                    .map(|(a, b)| unit[a] * s[rows[a] * m + rows[b]] * unit[b])
+                    .sum();
+                for &i in triad {
+                    if let Some(a) = layout.directions.output[class * ny + i]
+                        && let Some(out) = series[a].as_mut()
+                    {
+                        out.push(along / variance.sqrt());
+                    }
                 }
             }
         }
