@@ -1589,3 +1589,45 @@ fn a_smoother_failure_is_told_once_in_an_error_chain() {
     );
     assert!(std::error::Error::source(&e).is_none(), "{shown} twice");
 }
+
+/// The magnetometer's innovation along its predicted reading (the σ correction's floor for κ)
+/// on white readings at the true θ: standard normal and uncorrelated, so its mean square is
+/// about 1 and its κ about 1; with the magnetometer's σ taken twice the truth, a quarter
+/// (the normalisation is by the predicted variance along the reading); none for the gyro's
+/// noise, an input's.
+#[test]
+fn the_innovation_along_a_white_reading_is_standard_normal_and_uncorrelated() {
+    let case = Case::light(Side::Right, 4);
+    let setup = case.setup(&Settings::default());
+    let theta = case.truth_with_noise(&setup);
+    let mut doubled = theta.clone();
+    for (a, p) in setup.noise.parameters.iter().enumerate() {
+        if p.name.starts_with("mag") {
+            doubled[setup.noise.first + a] += 2f64.ln();
+        }
+    }
+    let mut obj = MlObjective::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
+    for (theta, expected) in [(&theta, 0.9..1.1), (&doubled, 0.22..0.28)] {
+        let series = obj.along_reading_series(theta).expect("the filter runs");
+        let mut magnetometer = 0;
+        for (p, s) in setup.noise.parameters.iter().zip(&series) {
+            match (p.name.starts_with("mag"), s) {
+                (true, Some(s)) => {
+                    magnetometer += 1;
+                    let mean_square = s.iter().map(|v| v * v).sum::<f64>() / s.len() as f64;
+                    let kappa = super::correlation::integrated_autocorrelation(s);
+                    assert!(s.len() > 1000, "{}: {} values", p.name, s.len());
+                    assert!(expected.contains(&mean_square), "{}: {mean_square}", p.name);
+                    assert!(kappa < 1.3, "{}: κ {kappa}", p.name);
+                }
+                (false, None) => {}
+                (_, s) => panic!(
+                    "{}: along-reading series {:?}",
+                    p.name,
+                    s.as_ref().map(Vec::len)
+                ),
+            }
+        }
+        assert_eq!(magnetometer, 3, "one series per magnetometer axis");
+    }
+}
