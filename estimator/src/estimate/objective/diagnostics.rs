@@ -7,6 +7,7 @@ use telemark_models::{Model, Point};
 use super::*;
 use crate::estimate::NoiseTarget;
 use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
+use crate::smoother::Noise;
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// Per class (`class_of[k]` below `classes`): `(Σ_k ν_kᵀ S_k⁻¹ ν_k, Σ_k m_k)` at θ over the
@@ -83,14 +84,10 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             .map(|d| d.filter(|&a| layout.parameters[a].target.is_measured_output()))
             .collect();
         let est = self.run_at(theta)?;
-        for k in 0..est.len() {
-            let mask = est.observed(k);
-            let m = mask.count_ones() as usize;
-            let class = noise.class_of(k);
-            let (s, nu) = (est.innovation_cov(k), est.innovation(k));
-            for (r, i) in observed(mask).enumerate() {
-                if let Some(a) = directions[class * ny + i] {
-                    series[a].push(nu[r] / s[r * m + r].sqrt());
+        for at in sample_innovations(est, &noise) {
+            for (r, i) in observed(at.mask).enumerate() {
+                if let Some(a) = directions[at.class * ny + i] {
+                    series[a].push(at.nu[r] / at.s[r * at.m + r].sqrt());
                 }
             }
         }
@@ -133,34 +130,29 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         }
         let noise = layout.noise_at(theta);
         let est = self.run_at(theta)?;
-        for k in 0..est.len() {
-            let mask = est.observed(k);
-            let m = mask.count_ones() as usize;
-            let class = noise.class_of(k);
-            let (s, nu) = (est.innovation_cov(k), est.innovation(k));
-            let values = setup.measurements.values(k);
-            let row = |i: usize| observed(mask).position(|j| j == i);
+        for at in sample_innovations(est, &noise) {
+            let values = setup.measurements.values(at.k);
+            let row = |i: usize| observed(at.mask).position(|j| j == i);
             for triad in &triads {
-                let Some(rows) = triad.iter().map(|&i| row(i)).collect::<Option<Vec<_>>>() else {
+                let (Some(r0), Some(r1), Some(r2)) = (row(triad[0]), row(triad[1]), row(triad[2]))
+                else {
                     continue;
                 };
-                let predicted: Vec<f64> = triad
-                    .iter()
-                    .zip(&rows)
-                    .map(|(&i, &r)| values[i] - nu[r])
-                    .collect();
+                let rows = [r0, r1, r2];
+                let predicted: [f64; 3] =
+                    std::array::from_fn(|a| values[triad[a]] - at.nu[rows[a]]);
                 let norm = predicted.iter().map(|v| v * v).sum::<f64>().sqrt();
                 if norm == 0.0 {
                     continue;
                 }
-                let unit: Vec<f64> = predicted.iter().map(|v| v / norm).collect();
-                let along: f64 = unit.iter().zip(&rows).map(|(u, &r)| u * nu[r]).sum();
+                let unit = predicted.map(|v| v / norm);
+                let along: f64 = (0..3).map(|a| unit[a] * at.nu[rows[a]]).sum();
                 let variance: f64 = (0..3)
                     .flat_map(|a| (0..3).map(move |b| (a, b)))
-                    .map(|(a, b)| unit[a] * s[rows[a] * m + rows[b]] * unit[b])
+                    .map(|(a, b)| unit[a] * at.s[rows[a] * at.m + rows[b]] * unit[b])
                     .sum();
                 for &i in triad {
-                    if let Some(a) = layout.directions.output[class * ny + i]
+                    if let Some(a) = layout.directions.output[at.class * ny + i]
                         && let Some(out) = series[a].as_mut()
                     {
                         out.push(along / variance.sqrt());
@@ -517,4 +509,33 @@ pub(crate) struct Trajectory {
     pub outputs: Vec<f64>,
     /// Achievable σ of every output, `sqrt(diag(G_k (P^s_k + J_k C J_kᵀ) G_kᵀ))`.
     pub output_std: Vec<f64>,
+}
+
+/// One sample's filter innovation: the sample, its noise class, the outputs observed (a bit
+/// set, `m` of them), the innovation covariance `S_k` (`m × m`) and the innovation `ν_k`.
+struct SampleInnovation<'a> {
+    k: usize,
+    class: usize,
+    mask: u64,
+    m: usize,
+    s: &'a [f64],
+    nu: &'a [f64],
+}
+
+/// The innovations of `est`, sample by sample, with the classes of `noise`.
+fn sample_innovations<'a>(
+    est: &'a Estimate,
+    noise: &'a Noise,
+) -> impl Iterator<Item = SampleInnovation<'a>> + 'a {
+    (0..est.len()).map(move |k| {
+        let mask = est.observed(k);
+        SampleInnovation {
+            k,
+            class: noise.class_of(k),
+            mask,
+            m: mask.count_ones() as usize,
+            s: est.innovation_cov(k),
+            nu: est.innovation(k),
+        }
+    })
 }
