@@ -257,6 +257,10 @@ pub fn generate_model(source: &str) -> Result<GeneratedModel, DefinitionError> {
                 Observed::Always => quote!(crate::Observed::Always),
                 Observed::AtRest => quote!(crate::Observed::AtRest),
                 Observed::Disturbed => quote!(crate::Observed::Disturbed),
+                Observed::Pseudo { value, every, std } => {
+                    let (value, every, std) = (float(value), float(every), float(std));
+                    quote!(crate::Observed::Pseudo { value: #value, every: #every, std: #std })
+                }
             };
             quote!(crate::Variable { name: #n, unit: #u, doc: #doc, observed: #observed })
         });

@@ -48,8 +48,12 @@ pub struct Variable {
 /// recording's rest windows (its static windows), for a sensor whose model holds only at rest,
 /// such as an accelerometer read as gravity; `#[observed(disturbed)]` measures it everywhere,
 /// with a noise of its own in each noise class, for a sensor whose model holds exactly at rest
-/// and approximately in motion (the accelerometer of a slowly moving body).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// and approximately in motion (the accelerometer of a slowly moving body);
+/// `#[observed(pseudo(value = 0.0, every = 1.0, std = 0.5))]` is no sensor's: the output is read
+/// as `value` once per `every` seconds with a known σ `std`, a bound on a state the sensors do not
+/// observe (the position of a body that stays where it is, give or take `std`, integrated from
+/// its accelerometer).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Observed {
     /// Wherever the recording has a value.
     #[default]
@@ -58,6 +62,8 @@ pub enum Observed {
     AtRest,
     /// Everywhere, with its noise estimated per noise class.
     Disturbed,
+    /// A pseudo reading `value` (in the output's unit) once per `every` seconds, σ `std`.
+    Pseudo { value: f64, every: f64, std: f64 },
 }
 
 impl Observed {
@@ -67,6 +73,7 @@ impl Observed {
             Observed::Always => "always",
             Observed::AtRest => "at_rest",
             Observed::Disturbed => "disturbed",
+            Observed::Pseudo { .. } => "pseudo",
         }
     }
 }
@@ -226,6 +233,78 @@ fn doc_of(attrs: &[Attribute]) -> syn::Result<String> {
     Ok(doc)
 }
 
+/// What `#[observed(...)]` holds: `at_rest`, `disturbed`, `always` or
+/// `pseudo(value = …, every = …, std = …)`.
+fn parse_observed(input: ParseStream) -> syn::Result<Observed> {
+    let which: Ident = input.parse().map_err(|e| {
+        syn::Error::new(
+            e.span(),
+            "`observed` takes one of `at_rest`, `disturbed`, `always`, `pseudo(...)`",
+        )
+    })?;
+    if which == "pseudo" {
+        let args;
+        syn::parenthesized!(args in input);
+        let mut values = [None; 3];
+        let keys = ["value", "every", "std"];
+        while !args.is_empty() {
+            let key: Ident = args.parse()?;
+            let slot = keys.iter().position(|k| key == k).ok_or_else(|| {
+                syn::Error::new(
+                    key.span(),
+                    format!("`pseudo({key} = …)`: expected `value`, `every` or `std`"),
+                )
+            })?;
+            args.parse::<Token![=]>()?;
+            let (number, span) = parse_number(&args)?;
+            let positive = slot == 0 || number > 0.0;
+            if !(number.is_finite() && positive) {
+                return Err(syn::Error::new(
+                    span,
+                    format!(
+                        "`{key}` must be a finite number{}",
+                        if slot == 0 { "" } else { " above 0" }
+                    ),
+                ));
+            }
+            values[slot] = Some(number);
+            if !args.is_empty() {
+                args.parse::<Token![,]>()?;
+            }
+        }
+        return match values {
+            [Some(value), Some(every), Some(std)] => Ok(Observed::Pseudo { value, every, std }),
+            _ => Err(syn::Error::new(
+                which.span(),
+                "`pseudo(...)` needs `value`, `every` (s) and `std`",
+            )),
+        };
+    }
+    [Observed::Always, Observed::AtRest, Observed::Disturbed]
+        .into_iter()
+        .find(|o| which == o.name())
+        .ok_or_else(|| {
+            syn::Error::new(
+                which.span(),
+                format!(
+                    "`observed({which})`: expected `at_rest`, `disturbed`, `always` or `pseudo(...)`"
+                ),
+            )
+        })
+}
+
+/// A literal number, possibly negated, with its position.
+fn parse_number(input: ParseStream) -> syn::Result<(f64, Span)> {
+    let negative: Option<Token![-]> = input.parse()?;
+    let lit: Lit = input.parse()?;
+    let value = match &lit {
+        Lit::Float(f) => f.base10_parse::<f64>()?,
+        Lit::Int(i) => i.base10_parse::<f64>()?,
+        _ => return Err(syn::Error::new(lit.span(), "expected a number")),
+    };
+    Ok((if negative.is_some() { -value } else { value }, lit.span()))
+}
+
 /// The doc comment and the `#[observed(...)]` attribute (with its position) of an item.
 fn doc_and_observed(
     attrs: &[Attribute],
@@ -234,21 +313,7 @@ fn doc_and_observed(
     let mut observed = None;
     for a in attrs {
         if a.path().is_ident("observed") {
-            let which: Ident = a.parse_args().map_err(|_| {
-                syn::Error::new(
-                    a.span(),
-                    "`observed` takes one of `at_rest`, `disturbed`, `always`",
-                )
-            })?;
-            let o = [Observed::Always, Observed::AtRest, Observed::Disturbed]
-                .into_iter()
-                .find(|o| which == o.name())
-                .ok_or_else(|| {
-                    syn::Error::new(
-                        which.span(),
-                        format!("`observed({which})`: expected `at_rest`, `disturbed` or `always`"),
-                    )
-                })?;
+            let o = a.parse_args_with(parse_observed)?;
             if observed.is_some() {
                 return Err(syn::Error::new(a.span(), "duplicate `#[observed(...)]`"));
             }
@@ -445,13 +510,47 @@ model heading {
         ));
         assert_eq!(
             e.message,
-            "`observed(moving)`: expected `at_rest`, `disturbed` or `always`"
+            "`observed(moving)`: expected `at_rest`, `disturbed`, `always` or `pseudo(...)`"
         );
         assert_eq!((e.line, e.column + 1), (12, 16));
         let e = error_of(&GOOD.replace("    input rate", "    #[observed(at_rest)] input rate"));
         assert_eq!(e.message, "`#[observed(...)]` belongs before an `output`");
         let e = error_of(&GOOD.replace("    output psi", "    #[inline] output psi"));
         assert!(e.message.starts_with("only doc comments"), "{}", e.message);
+    }
+
+    #[test]
+    fn an_output_can_be_a_pseudo_reading_at_a_rate() {
+        let with = |attr: &str| GOOD.replace("    output psi", &format!("    {attr} output psi"));
+        let d = parse_definition(&with(
+            "#[observed(pseudo(value = -0.5, every = 2, std = 1e-2))]",
+        ))
+        .unwrap();
+        assert_eq!(
+            d.outputs[0].0.observed,
+            Observed::Pseudo {
+                value: -0.5,
+                every: 2.0,
+                std: 0.01
+            }
+        );
+        let e = error_of(&with("#[observed(pseudo(value = 0.0, every = 1.0))]"));
+        assert_eq!(
+            e.message,
+            "`pseudo(...)` needs `value`, `every` (s) and `std`"
+        );
+        let e = error_of(&with(
+            "#[observed(pseudo(value = 0.0, every = 0, std = 1.0))]",
+        ));
+        assert_eq!(e.message, "`every` must be a finite number above 0");
+        assert_eq!((e.line, e.column + 1), (11, 44));
+        let e = error_of(&with(
+            "#[observed(pseudo(value = 0.0, rate = 1.0, std = 1.0))]",
+        ));
+        assert_eq!(
+            e.message,
+            "`pseudo(rate = …)`: expected `value`, `every` or `std`"
+        );
     }
 
     #[test]
