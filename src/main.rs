@@ -45,9 +45,12 @@ fn variables(vs: &[Variable]) -> String {
     vs.iter()
         .map(|v| {
             let when = match v.observed {
-                telemark_models::Observed::Always => "",
-                telemark_models::Observed::AtRest => " at rest",
-                telemark_models::Observed::Disturbed => " disturbed in motion",
+                telemark_models::Observed::Always => String::new(),
+                telemark_models::Observed::AtRest => " at rest".to_owned(),
+                telemark_models::Observed::Disturbed => " disturbed in motion".to_owned(),
+                telemark_models::Observed::Pseudo { value, every, std } => {
+                    format!(" read as {value} ± {std} every {every} s")
+                }
             };
             format!("{} [{}]{when}", v.name, v.unit)
         })

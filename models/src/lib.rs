@@ -21,7 +21,7 @@ pub struct Variable {
 }
 
 /// Where an output is measured, as its definition says (`#[observed(at_rest)]`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Observed {
     /// Wherever the recording has a value.
     Always,
@@ -31,6 +31,10 @@ pub enum Observed {
     /// Everywhere, with a noise σ per noise class: exact at rest, disturbed in motion (an
     /// accelerometer read as gravity on a body whose own acceleration is small).
     Disturbed,
+    /// No sensor's: read as `value` (in the output's unit) once per `every` seconds with the known
+    /// σ `std`, a bound on a state no sensor observes (the position of a body that stays where it
+    /// is, give or take `std`, integrated from its accelerometer); no recording's column.
+    Pseudo { value: f64, every: f64, std: f64 },
 }
 
 /// An estimated parameter with its default bounds and initial guess.

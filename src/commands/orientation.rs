@@ -70,8 +70,8 @@ pub struct Oriented {
 /// The recording's channels under the names a model's inputs and outputs use. With
 /// `drop_held`, a measured sensor's reading equal on all three axes to the one before is a held
 /// sample (a logger that repeats the last value of a slower sensor: a third of BROAD's
-/// magnetometer rows), no new measurement, so it is left out (NaN); the gyro (an input) is
-/// taken as it is.
+/// magnetometer rows), no new measurement, so it is marked held: a model that reads it as an
+/// output leaves it out, one that takes it as an input takes it as it is, as it does the gyro.
 pub(crate) fn channels(rec: &Recording, drop_held: bool) -> est::Recording {
     let mut r = est::Recording::new(rec.time.clone());
     for (sensor, values, measured) in [
@@ -79,14 +79,14 @@ pub(crate) fn channels(rec: &Recording, drop_held: bool) -> est::Recording {
         ("acc", &rec.acc, drop_held),
         ("mag", &rec.mag, drop_held),
     ] {
-        let held = |k: usize| measured && k > 0 && values[k] == values[k - 1];
+        let held: Vec<bool> = (0..values.len())
+            .map(|k| measured && k > 0 && values[k] == values[k - 1])
+            .collect();
         for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-            r = r.with_channel(
-                &format!("{sensor}_{axis}"),
-                (0..values.len())
-                    .map(|k| if held(k) { f64::NAN } else { values[k][i] })
-                    .collect(),
-            );
+            let name = format!("{sensor}_{axis}");
+            r = r
+                .with_channel(&name, values.iter().map(|v| v[i]).collect())
+                .with_held(&name, held.clone());
         }
     }
     for (axis, saturated) in ["x", "y", "z"].iter().zip(saturated_samples(rec)) {
@@ -116,6 +116,7 @@ pub(crate) fn check_model(
         .inputs()
         .iter()
         .chain(model.outputs())
+        .filter(|v| !matches!(v.observed, telemark_models::Observed::Pseudo { .. }))
         .map(|v| v.name)
         .filter(|n| !["roll", "pitch", "yaw"].contains(n) && input.channel(n).is_none())
         .collect();

@@ -194,8 +194,15 @@ pub(super) fn bridge<M: Model + ?Sized>(
                 })
             })
             .collect();
+        // A bridged sample is no repeat: it is no reading at all.
+        let mut held: Vec<bool> = source
+            .iter()
+            .map(|s| s.is_some_and(|k| channel.held.get(k).copied().unwrap_or(false)))
+            .collect();
         let Some(j) = inputs.iter().position(|v| v.name == channel.name) else {
-            out = out.with_channel(&channel.name, values);
+            out = out
+                .with_channel(&channel.name, values)
+                .with_held(&channel.name, held);
             continue;
         };
         let kind: Vec<Option<UnknownKind>> = source
@@ -220,6 +227,8 @@ pub(super) fn bridge<M: Model + ?Sized>(
         let input_runs = predict(&out.time, &mut values, &kind, j, step);
         for (k, c) in kind.iter().enumerate() {
             known[k] &= c.is_none();
+            // A predicted input is no reading of an output that shares its column.
+            held[k] |= c.is_some();
         }
         if !input_runs.is_empty() {
             if extra_var.is_empty() {
@@ -230,7 +239,9 @@ pub(super) fn bridge<M: Model + ?Sized>(
             }
         }
         runs.extend(input_runs);
-        out = out.with_channel(&channel.name, values);
+        out = out
+            .with_channel(&channel.name, values)
+            .with_held(&channel.name, held);
     }
     runs.sort_by_key(|r| (r.from, r.input));
     Ok(Bridged {

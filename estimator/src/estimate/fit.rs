@@ -1,7 +1,7 @@
 //! One fit from one start, how it is judged, and the estimate of the fit that is kept (see
 //! [`super::run`]).
 
-use telemark_models::Model;
+use telemark_models::{Model, Observed};
 
 use super::noise::{self, NoiseClass, NoiseTarget};
 use super::objective::{FinalPass, MlObjective};
@@ -287,13 +287,16 @@ fn gate<'a, M: Model + ?Sized>(
     Ok((fit, flags, fitted))
 }
 
-/// The measured outputs of `model` (a bit set): every output but the pseudo attitude's.
+/// The measured outputs of `model` (a bit set): every output but the pseudo attitude's and the
+/// definition's pseudo readings.
 pub(super) fn sensor_outputs<M: Model + ?Sized>(model: &M) -> u64 {
     model
         .outputs()
         .iter()
         .enumerate()
-        .filter(|(_, o)| !noise::PSEUDO.contains(&o.name))
+        .filter(|(_, o)| {
+            !noise::PSEUDO.contains(&o.name) && !matches!(o.observed, Observed::Pseudo { .. })
+        })
         .fold(0u64, |m, (i, _)| m | 1 << i)
 }
 

@@ -126,6 +126,10 @@ pub struct Channel {
     /// input: its value is then unknown beyond the clipped reading (see [`super::bridge`]). Empty:
     /// none.
     pub saturated: Vec<bool>,
+    /// Per sample, whether the value is no new reading: a repeat of the one before (a logger
+    /// that holds a slower sensor's last value) or, after bridging, an input's prediction. An
+    /// input takes it as it is, a measurement leaves it out. Empty: none.
+    pub held: Vec<bool>,
 }
 
 /// A recording: sample times and named channels (inputs and measured outputs).
@@ -151,7 +155,17 @@ impl Recording {
             name: name.to_owned(),
             values,
             saturated: Vec::new(),
+            held: Vec::new(),
         });
+        self
+    }
+
+    /// Marks the held samples of a channel (one flag per sample); no-op for a channel the
+    /// recording does not have.
+    pub fn with_held(mut self, name: &str, held: Vec<bool>) -> Self {
+        if let Some(c) = self.channels.iter_mut().find(|c| c.name == name) {
+            c.held = held;
+        }
         self
     }
 

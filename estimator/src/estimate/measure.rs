@@ -26,9 +26,11 @@ fn pseudo_at(t: f64, phases: &Phases, hill: &HillGeometry) -> [Option<f64>; 3] {
 }
 
 /// Per-sample measurements of `model` from `recording`: every channel named like an output is a
-/// measurement of it (finite values only; an output declared `#[observed(at_rest)]` only in the
-/// static windows), and the pseudo attitude of §3.2 is set on the outputs
-/// named `roll`, `pitch`, `yaw` where they are not measured:
+/// measurement of it (finite values that are not held repeats only; an output declared
+/// `#[observed(at_rest)]` only in the static windows), an output declared
+/// `#[observed(pseudo(...))]` is read at the first sample of every period from the recording's
+/// start, and the pseudo attitude of §3.2 is set on the outputs named `roll`, `pitch`, `yaw`
+/// where they are not measured:
 ///
 /// | phase | interval | pseudo measurements |
 /// |---|---|---|
@@ -53,14 +55,26 @@ pub fn build_measurements<M: Model + ?Sized>(
     let mut z = Measurements::new(n, outputs.len());
     let at_rest = |t: f64| phases.static_windows.iter().any(|&(a, b)| t >= a && t <= b);
     for (i, out) in outputs.iter().enumerate() {
-        if let Some(values) = recording.channel(out.name) {
-            check_length(out.name, n, values.len())?;
-            for (k, v) in values.iter().enumerate() {
+        if let Observed::Pseudo { value, every, .. } = out.observed {
+            let start = recording.time.first().copied().unwrap_or(0.0);
+            let mut next = start;
+            for (k, &t) in recording.time.iter().enumerate() {
+                if t >= next {
+                    z.set(k, i, value);
+                    next = start + every * (((t - start) / every).floor() + 1.0);
+                }
+            }
+            continue;
+        }
+        if let Some(c) = recording.channels.iter().find(|c| c.name == out.name) {
+            check_length(out.name, n, c.values.len())?;
+            for (k, v) in c.values.iter().enumerate() {
                 let observed = match out.observed {
                     Observed::Always | Observed::Disturbed => true,
                     Observed::AtRest => at_rest(recording.time[k]),
+                    Observed::Pseudo { .. } => unreachable!("read above"),
                 };
-                if v.is_finite() && observed {
+                if v.is_finite() && observed && !c.held.get(k).copied().unwrap_or(false) {
                     z.set(k, i, *v);
                 }
             }

@@ -463,11 +463,11 @@ pub(super) fn layout<M: Model + ?Sized>(
         for j in 0..nu {
             base.input_std[row * nu + j] = settings.input_std.of(c);
         }
-        for i in 0..ny {
-            base.output_std[row * ny + i] = if is_pseudo(i) {
-                settings.pseudo_std.of(c)
-            } else {
-                settings.output_std.of(c)
+        for (i, out) in outputs.iter().enumerate() {
+            base.output_std[row * ny + i] = match out.observed {
+                Observed::Pseudo { std, .. } => std,
+                _ if is_pseudo(i) => settings.pseudo_std.of(c),
+                _ => settings.output_std.of(c),
             };
         }
     }
@@ -559,11 +559,13 @@ pub(super) fn layout<M: Model + ?Sized>(
             });
         }
     }
-    // Measured outputs: one parameter each, all classes.
+    // Measured outputs: one parameter each, all classes; a definition's pseudo reading keeps the
+    // σ it declares.
     let z = data.measurements;
     let observed_anywhere = |i: usize| (0..n).any(|k| z.mask(k) >> i & 1 == 1);
     for (i, out) in outputs.iter().enumerate() {
-        if is_pseudo(i) || !observed_anywhere(i) {
+        let declared = matches!(out.observed, Observed::Pseudo { .. });
+        if is_pseudo(i) || declared || !observed_anywhere(i) {
             continue;
         }
         if out.observed == Observed::Disturbed {

@@ -400,6 +400,62 @@ fn a_second_model_gets_its_setup_by_names() {
     }
 }
 
+/// A definition's pseudo reading (`imu_9d_nav`'s position, read as 0 once a second with σ 0.5 m)
+/// is set at the first sample of each second from the recording's start, with its declared σ
+/// and no noise parameter; a held repeat of the accelerometer, the model's input and at rest its
+/// output, is taken as the input and left out as a measurement.
+#[test]
+fn a_pseudo_reading_and_a_held_sample_are_measured_as_the_definition_says() {
+    let model = telemark_models::by_name("imu_9d_nav").expect("compiled in");
+    let case = Case::light(Side::Left, 3);
+    let n = case.recording.len();
+    let held: Vec<bool> = (0..n).map(|k| k % 3 == 1).collect();
+    let recording = case.recording.clone().with_held("acc_x", held.clone());
+    let phases = Phases::without_jump(case.phases.static_windows.clone());
+    let level = HillGeometry {
+        gamma: 0.0,
+        alpha: 0.0,
+    };
+    let setup = prepare(
+        model,
+        &recording,
+        &phases,
+        &level,
+        &[],
+        &Settings::default(),
+    )
+    .unwrap();
+    let out = |name: &str| model.outputs().iter().position(|o| o.name == name).unwrap();
+    let (pos_n, acc_x) = (out("pos_n"), out("acc_x"));
+    let t0 = setup.time[0];
+    let z = &setup.measurements;
+    let mut readings = 0;
+    for (k, &t) in setup.time.iter().enumerate() {
+        let new_second = k == 0 || ((t - t0).floor() > (setup.time[k - 1] - t0).floor());
+        assert_eq!(z.get(k, pos_n), new_second.then_some(0.0), "sample {k}");
+        readings += usize::from(new_second);
+        let at_rest = phases.static_windows.iter().any(|&(a, b)| t >= a && t <= b);
+        assert_eq!(z.get(k, acc_x).is_some(), at_rest && !held[k], "sample {k}");
+        let input = model
+            .inputs()
+            .iter()
+            .position(|v| v.name == "acc_x")
+            .unwrap();
+        assert_eq!(
+            setup.inputs[k * model.nu() + input],
+            case.recording.channel("acc_x").unwrap()[k]
+        );
+    }
+    let seconds = (setup.time[n - 1] - t0).floor() as usize + 1;
+    assert_eq!(readings, seconds);
+    let noise = &setup.noise;
+    let ny = model.ny();
+    let classes = noise.base.output_std.len() / ny;
+    assert!((0..classes).all(|c| noise.base.output_std[c * ny + pos_n] == 0.5));
+    assert!((0..classes).all(|c| noise.directions.output[c * ny + pos_n].is_none()));
+    assert!(noise.parameters.iter().all(|p| !p.name.starts_with("pos_")));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Gradients and sensitivities
 // ---------------------------------------------------------------------------------------------
