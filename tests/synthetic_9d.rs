@@ -116,6 +116,8 @@ struct Variant {
     span: (f64, f64),
     /// A field added to the magnetometer's readings in the first rest, µT in the sensor frame.
     first_rest_field: [f64; 3],
+    /// Amplitude of the sensor's translation in motion, m (a hand that sways as it turns).
+    sway: f64,
 }
 
 /// The whole recording (rest, motion, rest) of a sensor with BROAD's noise.
@@ -123,7 +125,39 @@ const PLAIN: Variant = Variant {
     quiet: 1.0,
     span: (0.0, f64::INFINITY),
     first_rest_field: [0.0; 3],
+    sway: 0.0,
 };
+
+/// The sensor's position in NED, m: in motion three incommensurate sines of amplitude `sway`
+/// under the rate's ramp squared (so that the acceleration, too, starts and ends smoothly).
+fn position(t: f64, sway: f64) -> [f64; 3] {
+    let s = t - REST_S;
+    if !(0.0..=MOTION_S).contains(&s) {
+        return [0.0; 3];
+    }
+    let ramp = |x: f64| {
+        if x >= 1.0 {
+            1.0
+        } else {
+            0.5 - 0.5 * (PI * x).cos()
+        }
+    };
+    let envelope = (ramp(s) * ramp(MOTION_S - s)).powi(2);
+    let wave = |hz: f64, phase: f64| sway * envelope * (2.0 * PI * hz * s + phase).sin();
+    [wave(0.31, 0.4), wave(0.23, 1.3), 0.5 * wave(0.37, 2.2)]
+}
+
+/// The sensor's acceleration in NED, m/s², by central differences of [`position`] (exact to
+/// 1e-6 m/s² at these frequencies).
+fn acceleration(t: f64, sway: f64) -> [f64; 3] {
+    let h = 1e-3;
+    let (a, b, c) = (
+        position(t - h, sway),
+        position(t, sway),
+        position(t + h, sway),
+    );
+    std::array::from_fn(|i| (a[i] - 2.0 * b[i] + c[i]) / (h * h))
+}
 
 /// Writes the recording in BROAD's columns, the truth in its ENU convention.
 fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
@@ -131,6 +165,7 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
         quiet,
         span,
         first_rest_field,
+        sway,
     } = variant;
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
@@ -185,8 +220,9 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
         let gyro: [f64; 3] = std::array::from_fn(|i| {
             (1.0 + gyro_scale[i]) * w[i] + gyro_bias[i] + gyro_noise.sample(&mut rng)
         });
-        let up = to_sensor(q, [0.0, 0.0, -GRAVITY]);
-        let acc = up.map(|a| a + acc_noise.sample(&mut rng));
+        let a = acceleration(t, sway);
+        let specific_force = to_sensor(q, [a[0], a[1], a[2] - GRAVITY]);
+        let acc = specific_force.map(|a| a + acc_noise.sample(&mut rng));
         let b = to_sensor(fine[(k * SUBSTEPS).saturating_sub(delay_steps)], field_ned);
         let soft = [
             b[0] + cxy * b[1] + cxz * b[2],
@@ -227,18 +263,29 @@ fn telemark(args: &[&str]) {
     );
 }
 
-/// Simulates a recording whose motion turns at these amplitudes, estimates and scores it, and
-/// checks the errors, the attitude and the report.
+/// Simulates a recording whose motion turns at these amplitudes, estimates it with `imu_9d`,
+/// scores it, and checks the errors, the attitude and the report.
 fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], variant: Variant) {
     let dir = tempfile::tempdir().expect("temp dir");
     let recording = dir.path().join("synthetic.csv");
     write_recording(&recording, amplitude, variant);
-    let out = dir.path().join("est");
+    check_estimate(&recording, &dir.path().join("est"), "imu_9d", variant);
+}
+
+/// Estimates `recording` with `model` into `out`, scores it, checks the errors (those of
+/// [`TRUE_ERRORS`], and gravity for a model that estimates it), the attitude and the report, and
+/// returns `score.json`.
+fn check_estimate(
+    recording: &Path,
+    out: &Path,
+    model: &str,
+    variant: Variant,
+) -> serde_json::Value {
     let (rec, est) = (
         recording.to_str().expect("utf-8"),
         out.to_str().expect("utf-8"),
     );
-    telemark(&["estimate", rec, "--out", est]);
+    telemark(&["estimate", rec, "--out", est, "--model", model]);
     telemark(&["score", rec, est]);
 
     let read = |name: &str| -> serde_json::Value {
@@ -275,7 +322,12 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], variant: Variant)
     };
     let mut worst: f64 = 0.0;
     // The dip as params.json gives it, in degrees.
-    for &(name, truth) in TRUE_ERRORS.iter().chain(&[("field_dip", DIP_DEG)]) {
+    let mut truths = TRUE_ERRORS.to_vec();
+    truths.push(("field_dip", DIP_DEG));
+    if model == "imu_9d_nav" {
+        truths.push(("gravity", GRAVITY));
+    }
+    for &(name, truth) in &truths {
         let e = entry(name);
         let (value, std) = (
             e["value"].as_f64().expect("value"),
@@ -285,7 +337,7 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], variant: Variant)
         println!("{name}: {value:.6} ± {std:.6} (truth {truth}, {z:+.2} σ)");
         worst = worst.max(z.abs());
     }
-    // 17 estimates: beyond 4 σ in any of them is a 1 in 1 000 event for honest σ.
+    // 17 or 18 estimates: beyond 4 σ in any of them is a 1 in 1 000 event for honest σ.
     assert!(worst < 4.0, "an error estimate {worst:.1} σ from the truth");
 
     let score = read("score.json");
@@ -320,11 +372,46 @@ fn errors_and_attitude_within_their_sigma(amplitude: [f64; 3], variant: Variant)
         "the caption names the rests exactly where there are some"
     );
     assert!(!svg.contains("pseudo measurement"), "a legend for nothing");
+    score
 }
 
 #[test]
 fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
     errors_and_attitude_within_their_sigma([1.6, 1.3, 1.9], PLAIN);
+}
+
+/// A sensor that sways by 0.3 m as it turns (1 m/s² of its own acceleration, 6° of tilt if read
+/// as gravity): `imu_9d_nav` integrates the accelerometer and finds the errors, gravity and the
+/// attitude within their σ, its inclination well below `imu_9d`'s, which takes the sway for
+/// noise.
+#[test]
+fn a_swaying_sensor_navigated_gives_its_true_errors_and_a_better_inclination() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let recording = dir.path().join("synthetic.csv");
+    let variant = Variant { sway: 0.3, ..PLAIN };
+    write_recording(&recording, [1.6, 1.3, 1.9], variant);
+    let inclination = |score: &serde_json::Value| {
+        score["inclination"]["rmse_deg"]
+            .as_f64()
+            .expect("inclination")
+    };
+    let navigated = check_estimate(&recording, &dir.path().join("nav"), "imu_9d_nav", variant);
+    let plain = dir.path().join("plain");
+    let (rec, est) = (
+        recording.to_str().expect("utf-8"),
+        plain.to_str().expect("utf-8"),
+    );
+    telemark(&["estimate", rec, "--out", est]);
+    telemark(&["score", rec, est]);
+    let score: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plain.join("score.json")).expect("score"))
+            .expect("score.json");
+    println!(
+        "inclination: imu_9d_nav {:.3}°, imu_9d {:.3}°",
+        inclination(&navigated),
+        inclination(&score)
+    );
+    assert!(inclination(&navigated) <= 0.6 * inclination(&score));
 }
 
 /// Recorded from 2 s into the motion: the attitude at the final rest is carried back to the

@@ -35,7 +35,14 @@ fn at(model: &'static dyn Model) -> impl Strategy<Value = At> {
         n(nx, -1.0, 1.0),
     )
         .prop_map(move |(x, u, p, c, v)| {
-            let x = if nx == 4 { unit_quaternion(&x) } else { x };
+            let quaternion = model.states().first().is_some_and(|s| s.name == "q0");
+            let x = if quaternion {
+                let mut q = unit_quaternion(&x);
+                q.extend_from_slice(&x[4..]);
+                q
+            } else {
+                x
+            };
             At { x, u, p, c, v }
         })
 }
@@ -306,5 +313,10 @@ proptest! {
     #[test]
     fn imu_9d_derivatives_match_finite_differences(a in at(model("imu_9d"))) {
         check_model(model("imu_9d"), &a)?;
+    }
+
+    #[test]
+    fn imu_9d_nav_derivatives_match_finite_differences(a in at(model("imu_9d_nav"))) {
+        check_model(model("imu_9d_nav"), &a)?;
     }
 }

@@ -40,6 +40,11 @@ fn imu_9d_code_is_pinned() {
 }
 
 #[test]
+fn imu_9d_nav_code_is_pinned() {
+    insta::assert_snapshot!(generated("imu_9d_nav"));
+}
+
+#[test]
 fn generation_is_deterministic() {
     assert_eq!(generated("ski_euler"), generated("ski_euler"));
 }
