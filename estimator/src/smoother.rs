@@ -149,6 +149,8 @@ struct Scratch {
     pht: Vec<f64>,
     hp: Vec<f64>,
     chol_s: Vec<f64>,
+    /// Cholesky factor of a predicted covariance.
+    chol_p: Vec<f64>,
     white: Vec<f64>,
     a: Vec<f64>,
     t1: Vec<f64>,
@@ -168,6 +170,7 @@ impl Scratch {
             (&mut self.pht, nx * ny),
             (&mut self.hp, ny * nx),
             (&mut self.chol_s, ny * ny),
+            (&mut self.chol_p, nx * nx),
             (&mut self.white, ny),
             (&mut self.a, nx * nx),
             (&mut self.t1, nx * nx.max(ny)),
@@ -217,9 +220,8 @@ impl Smoother {
         validate(model, problem)?;
         let (nx, nu, np, ny) = (model.nx(), model.nu(), model.np(), model.ny());
         let n = problem.t.len();
-        self.est.resize(n, nx, nu, np, ny);
+        self.est.resize(&problem.z.mask[..n], nx, nu, np, ny);
         self.est.angles = angle_outputs(model);
-        self.est.mask.copy_from_slice(&problem.z.mask);
         self.rk4.resize(model);
         self.ws
             .resize(nx, nu, ny, noise_classes(model, problem.noise));
@@ -272,6 +274,11 @@ fn forward<M: Model + ?Sized>(
     }
     for k in 0..n {
         let t = pr.t[k];
+        let (rows, squares, gain_rows) = (
+            est.innovation_range(k),
+            est.innovation_cov_range(k),
+            est.gain_range(k),
+        );
         let uk = &pr.u[k * nu..(k + 1) * nu];
         let xp = &est.x_pred[k * nx..(k + 1) * nx];
         let pp = &est.p_pred[k * nxx..(k + 1) * nxx];
@@ -303,7 +310,7 @@ fn forward<M: Model + ?Sized>(
             model.dgdx(&at, &mut ws.dgdx);
             // Observed rows: H (m × nx), wrapped residual ν, R.
             let zk = pr.z.values(k);
-            let nu_k = &mut est.innovation[k * ny..k * ny + m];
+            let nu_k = &mut est.innovation[rows];
             for (r, i) in (0..ny).filter(|i| mask >> i & 1 == 1).enumerate() {
                 let row = &ws.dgdx[i * nx..(i + 1) * nx];
                 if !all_finite(row) {
@@ -326,7 +333,7 @@ fn forward<M: Model + ?Sized>(
             // P Hᵀ (nx × m), S = H P Hᵀ + R (m × m).
             let pht = &mut ws.pht[..nx * m];
             linalg::mul_bt(pp, h, pht, nx, nx, m);
-            let s = &mut est.innovation_cov[k * ny * ny..k * ny * ny + m * m];
+            let s = &mut est.innovation_cov[squares];
             linalg::mul(h, pht, s, m, nx, m);
             linalg::symmetrize(s, m);
             for i in 0..m {
@@ -343,7 +350,7 @@ fn forward<M: Model + ?Sized>(
             let hp = &mut ws.hp[..m * nx];
             linalg::transpose(pht, hp, nx, m);
             linalg::chol_solve(ls, m, hp, nx);
-            let gain = &mut est.gain[k * nx * ny..k * nx * ny + nx * m];
+            let gain = &mut est.gain[gain_rows];
             linalg::transpose(hp, gain, m, nx);
             // x_{k|k} = x_{k|k-1} + K ν
             for i in 0..nx {
@@ -407,7 +414,7 @@ fn forward<M: Model + ?Sized>(
         linalg::symmetrize(pn, nx);
         // Factor it now for the backward pass, so that a loss of positive definiteness (e.g. after
         // passing a model singularity) is reported at the first sample where it occurs.
-        let lp = &mut est.p_pred_chol[(k + 1) * nxx..(k + 2) * nxx];
+        let lp = &mut ws.chol_p[..nxx];
         lp.copy_from_slice(pn);
         if linalg::cholesky(lp, nx).is_none() {
             add_rounding_jitter(pn, nx);
@@ -458,8 +465,9 @@ fn backward<M: Model + ?Sized>(
     for k in (0..n).rev() {
         let t = pr.t[k];
         if k < last {
-            // Cholesky factor of P_{k+1|k}, from the forward pass.
-            let lp = &est.p_pred_chol[(k + 1) * nxx..(k + 2) * nxx];
+            // Cholesky factor of P_{k+1|k}, which the forward pass found positive definite.
+            let lp = &mut ws.chol_p[..nxx];
+            est.p_predicted_cholesky(k + 1, lp);
             // P_{k+1|k} K^sᵀ = Φ P_{k|k}
             let pf = &est.p_filt[k * nxx..(k + 1) * nxx];
             let phi = &est.phi[k * nxx..(k + 1) * nxx];

@@ -1,11 +1,15 @@
 //! What one smoother run leaves: the filtered, predicted and smoothed quantities of every
 //! sample, read through accessors by the costs and the sensitivity passes.
 
+use super::linalg;
+
 /// Result of a smoother run: everything the RTS pass, the costs and a later sensitivity pass
 /// need, for all `N` samples. Matrices are row-major.
 ///
 /// Innovation quantities use only the `m_k` observed outputs of sample `k`, in increasing output
-/// index (see [`Estimate::observed`]); each accessor returns exactly the `m_k`-sized block.
+/// index (see [`Estimate::observed`]); each accessor returns exactly the `m_k`-sized block, and
+/// they are stored packed (a model of many outputs measures few of them at most samples: ten
+/// states and twelve outputs would otherwise take a fifth of the memory for unused slots).
 /// Interval quantities (`Φ_k`, `Γ_k`, `∂x_{k+1}/∂p`, `K^s_k`) exist for `k < N - 1`.
 #[derive(Debug, Clone, Default)]
 pub struct Estimate {
@@ -18,10 +22,11 @@ pub struct Estimate {
     pub(super) smoothed: bool,
     pub(super) angles: u64,
     pub(super) mask: Vec<u64>,
+    /// `Σ_{j<k} m_j` and `Σ_{j<k} m_j²`, `N + 1` each: where sample `k`'s packed blocks start.
+    rows_before: Vec<usize>,
+    squares_before: Vec<usize>,
     pub(super) x_pred: Vec<f64>,
     pub(super) p_pred: Vec<f64>,
-    /// Cholesky factor `L` of `P_{k|k-1}` (lower, row-major), `k ≥ 1`; slot 0 is unused.
-    pub(super) p_pred_chol: Vec<f64>,
     pub(super) x_filt: Vec<f64>,
     pub(super) p_filt: Vec<f64>,
     pub(super) x_smooth: Vec<f64>,
@@ -82,9 +87,14 @@ impl Estimate {
         block(&self.x_filt, k, self.nx)
     }
 
-    /// Cholesky factor `L` of `P_{k|k-1}` (lower, row-major), `k ≥ 1`.
-    pub(crate) fn p_predicted_cholesky(&self, k: usize) -> &[f64] {
-        block(&self.p_pred_chol, k, self.nx * self.nx)
+    /// Writes the Cholesky factor `L` of `P_{k|k-1}` (lower, row-major) into `out` (`nx × nx`),
+    /// `k ≥ 1`: factored again rather than stored, which costs `nx³/6` operations against
+    /// `nx²` numbers per sample, and gives the forward pass's factor exactly (the same
+    /// operations on the same matrix).
+    pub(crate) fn p_predicted_cholesky(&self, k: usize, out: &mut [f64]) {
+        out.copy_from_slice(self.p_predicted(k));
+        linalg::cholesky(out, self.nx)
+            .expect("the forward pass factored every predicted covariance");
     }
 
     /// `P_{k|k}`, `nx × nx`.
@@ -138,26 +148,31 @@ impl Estimate {
         block(&self.smoother_gain, k, self.nx * self.nx)
     }
 
-    pub(super) fn m(&self, k: usize) -> usize {
-        self.mask[k].count_ones() as usize
-    }
-
     /// Innovation `ν_k = z_k − g(x_{k|k-1})` on the observed outputs (angles wrapped), `m_k`.
     pub fn innovation(&self, k: usize) -> &[f64] {
-        &self.innovation[k * self.ny..k * self.ny + self.m(k)]
+        &self.innovation[self.innovation_range(k)]
     }
 
     /// Innovation covariance `S_k = H_k P_{k|k-1} H_kᵀ + R_k`, `m_k × m_k`.
     pub fn innovation_cov(&self, k: usize) -> &[f64] {
-        let m = self.m(k);
-        let s = k * self.ny * self.ny;
-        &self.innovation_cov[s..s + m * m]
+        &self.innovation_cov[self.innovation_cov_range(k)]
     }
 
     /// Kalman gain `K_k = P_{k|k-1} H_kᵀ S_k⁻¹`, `nx × m_k`.
     pub fn gain(&self, k: usize) -> &[f64] {
-        let s = k * self.nx * self.ny;
-        &self.gain[s..s + self.nx * self.m(k)]
+        &self.gain[self.gain_range(k)]
+    }
+
+    pub(super) fn innovation_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.rows_before[k]..self.rows_before[k + 1]
+    }
+
+    pub(super) fn innovation_cov_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.squares_before[k]..self.squares_before[k + 1]
+    }
+
+    pub(super) fn gain_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.nx * self.rows_before[k]..self.nx * self.rows_before[k + 1]
     }
 
     /// All outputs at the prediction, `g(x_{k|k-1}, u_k)`, `ny`.
@@ -188,14 +203,27 @@ impl Estimate {
         self.mask.iter().map(|m| m.count_ones() as usize).sum()
     }
 
-    pub(super) fn resize(&mut self, n: usize, nx: usize, nu: usize, np: usize, ny: usize) {
+    /// Sizes every array for `mask.len()` samples observed as `mask` says.
+    pub(super) fn resize(&mut self, mask: &[u64], nx: usize, nu: usize, np: usize, ny: usize) {
+        let n = mask.len();
         let ni = n.saturating_sub(1);
         (self.n, self.nx, self.nu, self.np, self.ny) = (n, nx, nu, np, ny);
-        self.mask.resize(n, 0);
+        self.mask.clear();
+        self.mask.extend_from_slice(mask);
+        self.rows_before.clear();
+        self.squares_before.clear();
+        let (mut rows, mut squares) = (0, 0);
+        for m in mask.iter().map(|m| m.count_ones() as usize) {
+            self.rows_before.push(rows);
+            self.squares_before.push(squares);
+            rows += m;
+            squares += m * m;
+        }
+        self.rows_before.push(rows);
+        self.squares_before.push(squares);
         for (v, len) in [
             (&mut self.x_pred, n * nx),
             (&mut self.p_pred, n * nx * nx),
-            (&mut self.p_pred_chol, n * nx * nx),
             (&mut self.x_filt, n * nx),
             (&mut self.p_filt, n * nx * nx),
             (&mut self.x_smooth, n * nx),
@@ -204,9 +232,9 @@ impl Estimate {
             (&mut self.gamma, ni * nx * nu),
             (&mut self.dxdp, ni * nx * np),
             (&mut self.smoother_gain, ni * nx * nx),
-            (&mut self.innovation, n * ny),
-            (&mut self.innovation_cov, n * ny * ny),
-            (&mut self.gain, n * nx * ny),
+            (&mut self.innovation, rows),
+            (&mut self.innovation_cov, squares),
+            (&mut self.gain, nx * rows),
             (&mut self.y_pred, n * ny),
             (&mut self.y_smooth, n * ny),
             (&mut self.nll, n),

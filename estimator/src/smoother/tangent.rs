@@ -120,6 +120,8 @@ pub(crate) struct Tangent {
     w: Vec<f64>,
     ds: Vec<f64>,
     white: Vec<f64>,
+    /// Cholesky factor of a predicted covariance.
+    chol_p: Vec<f64>,
     dsw: Vec<f64>,
     xks: Vec<f64>,
     a: Vec<f64>,
@@ -290,6 +292,7 @@ impl Tangent {
             (&mut self.w, ny * ny * nt),
             (&mut self.ds, ny * ny * nt),
             (&mut self.white, ny.max(nx)),
+            (&mut self.chol_p, nx * nx),
             (&mut self.dsw, ny * nt),
             (&mut self.xks, nx * nx * nt),
             (&mut self.a, nx * nx),

@@ -259,7 +259,8 @@ impl Tangent {
         {
             *e = s - p;
         }
-        linalg::chol_solve(est.p_predicted_cholesky(k + 1), nx, pe, 1);
+        est.p_predicted_cholesky(k + 1, &mut self.chol_p);
+        linalg::chol_solve(&self.chol_p, nx, pe, 1);
         let c = &mut self.stored[k * nx * nt..(k + 1) * nx * nt];
         for i in 0..nx {
             for (j, pj) in pe.iter().enumerate() {
