@@ -192,6 +192,10 @@ pub struct Consistency {
     /// normally lies below its band; above it the skis did not follow the hill's geometry as the
     /// phases and the hill say.
     pub pseudo: Option<ClassConsistency>,
+    /// A definition's pseudo readings (`#[observed(pseudo(...))]`, such as `imu_9d_nav`'s
+    /// position) with the outputs' names: above its band, the state they bound strays further
+    /// than their declared σ allows.
+    pub declared: Option<(ClassConsistency, Vec<&'static str>)>,
 }
 
 impl Consistency {
@@ -205,6 +209,19 @@ impl Consistency {
                 "the pseudo attitude: the normalised innovations average {:.2} per degree of \
                  freedom, above their 99.9 % band [{:.2}, {:.2}]: the skis did not follow the \
                  hill's geometry as assumed (check γ and α of the hill and the phases)",
+                p.mean(),
+                p.lower / p.dof as f64,
+                p.upper / p.dof as f64
+            ));
+        }
+        if let Some((p, names)) = &self.declared
+            && p.nis > p.upper
+        {
+            w.push(format!(
+                "the model's pseudo readings of {}: the normalised innovations average {:.2} per \
+                 degree of freedom, above their 99.9 % band [{:.2}, {:.2}]: what they bound \
+                 strays further than the σ the model declares for them",
+                names.join(", "),
                 p.mean(),
                 p.lower / p.dof as f64,
                 p.upper / p.dof as f64
@@ -277,6 +294,28 @@ mod tests {
                 "χ²_{d} upper {p}: {q} vs {exact}"
             );
         }
+    }
+
+    /// A definition's pseudo readings above their band are named in their own sentence, not as
+    /// the pseudo attitude of a hill; within it, nothing is said.
+    #[test]
+    fn pseudo_readings_above_their_band_are_reported_by_name() {
+        let within = ClassConsistency::new(NoiseClass::Track, 60, 182.0, 180);
+        let above = ClassConsistency::new(NoiseClass::Track, 60, 400.0, 180);
+        let names = vec!["pos_n", "pos_e", "pos_d"];
+        let check = |c: ClassConsistency| Consistency {
+            declared: Some((c, names.clone())),
+            ..Consistency::default()
+        };
+        assert!(check(within).warnings().is_empty());
+        let w = check(above).warnings();
+        assert_eq!(w.len(), 1);
+        assert!(
+            w[0].starts_with("the model's pseudo readings of pos_n, pos_e, pos_d: the normalised innovations average 2.22 per degree of freedom"),
+            "{}",
+            w[0]
+        );
+        assert!(!w[0].contains("hill"));
     }
 
     #[test]

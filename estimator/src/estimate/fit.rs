@@ -301,7 +301,7 @@ pub(super) fn sensor_outputs<M: Model + ?Sized>(model: &M) -> u64 {
 }
 
 /// The consistency check at θ (see [`super::consistency`]): the measured outputs per noise
-/// class, the pseudo attitude on its own.
+/// class, the pseudo attitude on its own, and the definition's pseudo readings on theirs.
 fn consistency_at<M: Model + ?Sized>(
     model: &M,
     obj: &mut MlObjective<M>,
@@ -309,12 +309,20 @@ fn consistency_at<M: Model + ?Sized>(
     setup: &Setup,
 ) -> Result<Consistency, EstimateError> {
     let sensors = sensor_outputs(model);
+    let declared_outputs: Vec<usize> = model
+        .outputs()
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| matches!(o.observed, Observed::Pseudo { .. }))
+        .map(|(i, _)| i)
+        .collect();
+    let declared = declared_outputs.iter().fold(0u64, |m, i| m | 1 << i);
     let all = if model.ny() >= 64 {
         u64::MAX
     } else {
         (1u64 << model.ny()) - 1
     };
-    let pseudo = all & !sensors;
+    let pseudo = all & !sensors & !declared;
     let class_of = &setup.noise.class_of;
     let index: Vec<usize> = class_of.iter().map(|c| c.index()).collect();
     let per_class = obj.normalised_innovations(theta, sensors, &index, NoiseClass::ALL.len())?;
@@ -329,6 +337,21 @@ fn consistency_at<M: Model + ?Sized>(
         .count();
     let zeros = vec![0; class_of.len()];
     let pseudo_sum = obj.normalised_innovations(theta, pseudo, &zeros, 1)?[0];
+    let declared_check = if declared == 0 {
+        None
+    } else {
+        let (nis, dof) = obj.normalised_innovations(theta, declared, &zeros, 1)?[0];
+        let readings = (0..class_of.len())
+            .filter(|&k| setup.measurements.mask(k) & declared != 0)
+            .count();
+        let names = declared_outputs.iter().map(|&i| model.outputs()[i].name);
+        (dof > 0).then(|| {
+            (
+                ClassConsistency::new(NoiseClass::Track, readings, nis, dof),
+                names.collect(),
+            )
+        })
+    };
     Ok(Consistency {
         classes: NoiseClass::ALL
             .into_iter()
@@ -344,6 +367,7 @@ fn consistency_at<M: Model + ?Sized>(
                 pseudo_sum.1,
             )
         }),
+        declared: declared_check,
     })
 }
 

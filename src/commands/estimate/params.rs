@@ -232,6 +232,14 @@ pub(crate) fn consistency_report(r: &MlEstimate) -> ConsistencyReport {
         band: est::BAND_PROBABILITY,
         classes: r.consistency.classes.iter().map(class_report).collect(),
         pseudo_attitude: r.consistency.pseudo.as_ref().map(class_report),
+        pseudo_readings: r
+            .consistency
+            .declared
+            .as_ref()
+            .map(|(c, names)| ClassReport {
+                class: names.join("+"),
+                ..class_report(c)
+            }),
         within: r.consistency.all_within(),
     }
 }

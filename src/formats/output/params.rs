@@ -132,13 +132,16 @@ pub struct StartReport {
 
 /// `params.json`'s `consistency`: per noise class, `Σ ν_kᵀ S_k⁻¹ ν_k / Σ m_k` of the
 /// magnetometer (about 1 when the noise model fits) with its 99.9 % band, and the same for the
-/// pseudo attitude (whose σ is a conservative floor, so it normally lies below its band).
+/// pseudo attitude (whose σ is a conservative floor, so it normally lies below its band), and
+/// for a model's declared pseudo readings (`class`: their outputs, such as `pos_n+pos_e+pos_d`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ConsistencyReport {
     /// Central probability of the bands.
     pub band: f64,
     pub classes: Vec<ClassReport>,
     pub pseudo_attitude: Option<ClassReport>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pseudo_readings: Option<ClassReport>,
     /// Every class within its band.
     pub within: bool,
 }
@@ -235,6 +238,7 @@ mod tests {
                     within: true,
                 }],
                 pseudo_attitude: None,
+                pseudo_readings: None,
                 within: true,
             },
             noise_used: vec![Parameter {
