@@ -56,24 +56,15 @@ pub fn build_measurements<M: Model + ?Sized>(
     let at_rest = |t: f64| phases.static_windows.iter().any(|&(a, b)| t >= a && t <= b);
     for (i, out) in outputs.iter().enumerate() {
         if let Observed::Pseudo { value, every, .. } = out.observed {
-            let start = recording.time.first().copied().unwrap_or(0.0);
-            let mut next = start;
-            for (k, &t) in recording.time.iter().enumerate() {
-                if t >= next {
-                    z.set(k, i, value);
-                    next = start + every * (((t - start) / every).floor() + 1.0);
-                }
+            for k in period_starts(&recording.time, every) {
+                z.set(k, i, value);
             }
             continue;
         }
         if let Some(c) = recording.channels.iter().find(|c| c.name == out.name) {
             check_length(out.name, n, c.values.len())?;
             for (k, v) in c.values.iter().enumerate() {
-                let observed = match out.observed {
-                    Observed::Always | Observed::Disturbed => true,
-                    Observed::AtRest => at_rest(recording.time[k]),
-                    Observed::Pseudo { .. } => unreachable!("read above"),
-                };
+                let observed = out.observed != Observed::AtRest || at_rest(recording.time[k]);
                 if v.is_finite() && observed && !c.held.get(k).copied().unwrap_or(false) {
                     z.set(k, i, *v);
                 }
@@ -91,6 +82,13 @@ pub fn build_measurements<M: Model + ?Sized>(
         }
     }
     Ok(z)
+}
+
+/// The first sample of every period of `every` seconds from the first sample's time.
+fn period_starts(time: &[f64], every: f64) -> impl Iterator<Item = usize> + '_ {
+    let start = time.first().copied().unwrap_or(0.0);
+    let period = move |k: usize| ((time[k] - start) / every).floor();
+    (0..time.len()).filter(move |&k| k == 0 || period(k) > period(k - 1))
 }
 
 fn check_length(name: &str, expected: usize, found: usize) -> Result<(), EstimateError> {
