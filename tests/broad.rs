@@ -1,7 +1,7 @@
 //! A real recording with optical truth (BROAD, Laidig et al. 2021, CC-BY-4.0; see
 //! `data/broad/README.md`): `telemark estimate` without a hill and `telemark score` as a user
-//! runs them, on the slow-rotation trial and the fast combined one (trial 29, the magnet, is
-//! measured in README; each takes half a minute to a minute).
+//! runs them, on the slow-rotation trial and the fast combined one (each takes half a minute to
+//! a minute), and trial 29, the magnet, with `imu_9d_nav` (three minutes).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -17,17 +17,22 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
-/// `telemark estimate` and `telemark score` on `data/broad/<name>` as a user runs them (in
-/// `dir`): the output directory and its `score.json`.
-fn estimate_and_score(name: &str, dir: &Path) -> (std::path::PathBuf, serde_json::Value) {
+/// `telemark estimate` (with `extra` arguments) and `telemark score` on `data/broad/<name>` as
+/// a user runs them (in `dir`): the output directory and its `score.json`.
+fn estimate_and_score(
+    name: &str,
+    dir: &Path,
+    extra: &[&str],
+) -> (std::path::PathBuf, serde_json::Value) {
     let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("data/broad")
         .join(name);
     let out = dir.join("est");
-    for args in [
-        &["estimate", s(&trial), "--out", s(&out)][..],
-        &["score", s(&trial), s(&out)][..],
-    ] {
+    let estimate: Vec<&str> = ["estimate", s(&trial), "--out", s(&out)]
+        .into_iter()
+        .chain(extra.iter().copied())
+        .collect();
+    for args in [&estimate[..], &["score", s(&trial), s(&out)][..]] {
         let run = telemark(args);
         assert!(
             run.status.success(),
@@ -44,7 +49,7 @@ fn estimate_and_score(name: &str, dir: &Path) -> (std::path::PathBuf, serde_json
 #[test]
 fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (out, score) = estimate_and_score("02_undisturbed_slow_rotation_B.csv.gz", dir.path());
+    let (out, score) = estimate_and_score("02_undisturbed_slow_rotation_B.csv.gz", dir.path(), &[]);
     for f in [
         "attitude.csv",
         "orientation_std.csv",
@@ -93,7 +98,7 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
 #[test]
 fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (_, score) = estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path());
+    let (_, score) = estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path(), &[]);
     // Measured 2.21° total against VQF's 5.24°; RMS(error/σ) 1.52 (2.73 with κ from the
     // innovations alone, the magnetometer's along its reading left out).
     let total = score["total"]["rmse_deg"].as_f64().expect("a number");
@@ -103,4 +108,31 @@ fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
         (0.5..=2.0).contains(&normalised),
         "RMS(error/σ) {normalised}"
     );
+}
+
+/// Trial 29, where a magnet disturbs the field: `imu_9d`'s heading error there is its tilt's
+/// through the dip (3.54° total, 1.77° inclination); `imu_9d_nav`, the accelerometer integrated
+/// into a bounded position, halves it, below VQF's 1.81°.
+#[test]
+fn the_magnet_trial_navigated_is_within_vqf_and_its_inclination_below_imu_9d() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let (out, score) = estimate_and_score(
+        "29_disturbed_stationary_magnet_B.csv.gz",
+        dir.path(),
+        &["--model", "imu_9d_nav"],
+    );
+    let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
+    // Measured 1.77° / 1.15° / 1.34° (README).
+    assert!(rmse("total") <= 1.81, "total {}", rmse("total"));
+    assert!(
+        rmse("inclination") < 1.5,
+        "inclination {}",
+        rmse("inclination")
+    );
+    let params: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("params"))
+            .expect("json");
+    let readings = &params["consistency"]["pseudo_readings"];
+    assert_eq!(readings["class"], "pos_n+pos_e+pos_d");
+    assert!(params["consistency"]["pseudo_attitude"].is_null());
 }

@@ -41,21 +41,29 @@ fn to_sensor(q: Quat, v: [f64; 3]) -> [f64; 3] {
     [r[1], r[2], r[3]]
 }
 
+/// In motion, the time since it began and a raised-cosine ramp from 0 to 1 over `width`
+/// seconds at both of its ends; `None` at rest.
+fn motion_envelope(t: f64, width: f64) -> Option<(f64, f64)> {
+    let s = t - REST_S;
+    if !(0.0..=MOTION_S).contains(&s) {
+        return None;
+    }
+    let ramp = |x: f64| {
+        if x >= width {
+            1.0
+        } else {
+            0.5 - 0.5 * (PI * x / width).cos()
+        }
+    };
+    Some((s, ramp(s) * ramp(MOTION_S - s)))
+}
+
 /// The body rate, rad/s: zero at rest, and in motion three incommensurate sines of these
 /// amplitudes under a half-second raised-cosine ramp.
 fn body_rate(t: f64, amplitude: [f64; 3]) -> [f64; 3] {
-    let s = t - REST_S;
-    if !(0.0..=MOTION_S).contains(&s) {
+    let Some((s, envelope)) = motion_envelope(t, 0.5) else {
         return [0.0; 3];
-    }
-    let ramp = |x: f64| {
-        if x >= 0.5 {
-            1.0
-        } else {
-            0.5 - 0.5 * (PI * x / 0.5).cos()
-        }
     };
-    let envelope = ramp(s) * ramp(MOTION_S - s);
     let wave = |amp: f64, hz: f64, phase: f64| amp * (2.0 * PI * hz * s + phase).sin();
     [
         envelope * wave(amplitude[0], 0.13, 0.3),
@@ -129,20 +137,12 @@ const PLAIN: Variant = Variant {
 };
 
 /// The sensor's position in NED, m: in motion three incommensurate sines of amplitude `sway`
-/// under the rate's ramp squared (so that the acceleration, too, starts and ends smoothly).
+/// under a one-second ramp squared (so that the acceleration, too, starts and ends smoothly).
 fn position(t: f64, sway: f64) -> [f64; 3] {
-    let s = t - REST_S;
-    if !(0.0..=MOTION_S).contains(&s) {
+    let Some((s, ramp)) = motion_envelope(t, 1.0) else {
         return [0.0; 3];
-    }
-    let ramp = |x: f64| {
-        if x >= 1.0 {
-            1.0
-        } else {
-            0.5 - 0.5 * (PI * x).cos()
-        }
     };
-    let envelope = (ramp(s) * ramp(MOTION_S - s)).powi(2);
+    let envelope = ramp * ramp;
     let wave = |hz: f64, phase: f64| sway * envelope * (2.0 * PI * hz * s + phase).sin();
     [wave(0.31, 0.4), wave(0.23, 1.3), 0.5 * wave(0.37, 2.2)]
 }
