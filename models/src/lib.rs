@@ -37,6 +37,13 @@ pub enum Observed {
     Pseudo { value: f64, every: f64, std: f64 },
 }
 
+impl Observed {
+    /// Whether the definition declares the output a pseudo reading (no sensor's, no column).
+    pub fn is_pseudo(self) -> bool {
+        matches!(self, Observed::Pseudo { .. })
+    }
+}
+
 /// An estimated parameter with its default bounds and initial guess.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Parameter {

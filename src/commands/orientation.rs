@@ -116,7 +116,7 @@ pub(crate) fn check_model(
         .inputs()
         .iter()
         .chain(model.outputs())
-        .filter(|v| !matches!(v.observed, telemark_models::Observed::Pseudo { .. }))
+        .filter(|v| !v.observed.is_pseudo())
         .map(|v| v.name)
         .filter(|n| !["roll", "pitch", "yaw"].contains(n) && input.channel(n).is_none())
         .collect();

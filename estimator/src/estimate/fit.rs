@@ -1,7 +1,7 @@
 //! One fit from one start, how it is judged, and the estimate of the fit that is kept (see
 //! [`super::run`]).
 
-use telemark_models::{Model, Observed};
+use telemark_models::Model;
 
 use super::noise::{self, NoiseClass, NoiseTarget};
 use super::objective::{FinalPass, MlObjective};
@@ -294,9 +294,7 @@ pub(super) fn sensor_outputs<M: Model + ?Sized>(model: &M) -> u64 {
         .outputs()
         .iter()
         .enumerate()
-        .filter(|(_, o)| {
-            !noise::PSEUDO.contains(&o.name) && !matches!(o.observed, Observed::Pseudo { .. })
-        })
+        .filter(|(_, o)| !noise::PSEUDO.contains(&o.name) && !o.observed.is_pseudo())
         .fold(0u64, |m, (i, _)| m | 1 << i)
 }
 
@@ -313,7 +311,7 @@ fn consistency_at<M: Model + ?Sized>(
         .outputs()
         .iter()
         .enumerate()
-        .filter(|(_, o)| matches!(o.observed, Observed::Pseudo { .. }))
+        .filter(|(_, o)| o.observed.is_pseudo())
         .map(|(i, _)| i)
         .collect();
     let declared = declared_outputs.iter().fold(0u64, |m, i| m | 1 << i);
@@ -332,18 +330,18 @@ fn consistency_at<M: Model + ?Sized>(
             samples[c.index()] += 1;
         }
     }
-    let pseudo_samples = (0..class_of.len())
-        .filter(|&k| setup.measurements.mask(k) & pseudo != 0)
-        .count();
+    let samples_of = |outputs: u64| {
+        (0..class_of.len())
+            .filter(|&k| setup.measurements.mask(k) & outputs != 0)
+            .count()
+    };
     let zeros = vec![0; class_of.len()];
     let pseudo_sum = obj.normalised_innovations(theta, pseudo, &zeros, 1)?[0];
     let declared_check = if declared == 0 {
         None
     } else {
         let (nis, dof) = obj.normalised_innovations(theta, declared, &zeros, 1)?[0];
-        let readings = (0..class_of.len())
-            .filter(|&k| setup.measurements.mask(k) & declared != 0)
-            .count();
+        let readings = samples_of(declared);
         let names = declared_outputs.iter().map(|&i| model.outputs()[i].name);
         (dof > 0).then(|| {
             (
@@ -362,7 +360,7 @@ fn consistency_at<M: Model + ?Sized>(
         pseudo: (pseudo_sum.1 > 0).then(|| {
             ClassConsistency::new(
                 NoiseClass::Track,
-                pseudo_samples,
+                samples_of(pseudo),
                 pseudo_sum.0,
                 pseudo_sum.1,
             )

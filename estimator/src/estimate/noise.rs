@@ -564,8 +564,7 @@ pub(super) fn layout<M: Model + ?Sized>(
     let z = data.measurements;
     let observed_anywhere = |i: usize| (0..n).any(|k| z.mask(k) >> i & 1 == 1);
     for (i, out) in outputs.iter().enumerate() {
-        let declared = matches!(out.observed, Observed::Pseudo { .. });
-        if is_pseudo(i) || declared || !observed_anywhere(i) {
+        if is_pseudo(i) || out.observed.is_pseudo() || !observed_anywhere(i) {
             continue;
         }
         if out.observed == Observed::Disturbed {
