@@ -52,7 +52,11 @@ fn variables(vs: &[Variable]) -> String {
                     format!(" read as {value} ± {std} every {every} s")
                 }
             };
-            format!("{} [{}]{when}", v.name, v.unit)
+            let sampled = match v.sampled {
+                telemark_models::Sampled::Instant => "",
+                telemark_models::Sampled::MeanBefore => " mean before its sample",
+            };
+            format!("{} [{}]{when}{sampled}", v.name, v.unit)
         })
         .collect::<Vec<_>>()
         .join(", ")

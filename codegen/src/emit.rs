@@ -7,7 +7,7 @@ use quote::{format_ident, quote};
 
 use crate::graph::Graph;
 use crate::model::{Function, ModelGraph};
-use crate::parse::{DefinitionError, Observed, Variable};
+use crate::parse::{DefinitionError, Observed, Sampled, Variable};
 use crate::tape::{Instr, OpCount, Operand};
 
 /// Names the generated code uses itself; a model symbol with one of them gets a `_` suffix.
@@ -262,7 +262,17 @@ pub fn generate_model(source: &str) -> Result<GeneratedModel, DefinitionError> {
                     quote!(crate::Observed::Pseudo { value: #value, every: #every, std: #std })
                 }
             };
-            quote!(crate::Variable { name: #n, unit: #u, doc: #doc, observed: #observed })
+            let sampled = match v.sampled {
+                Sampled::Instant => quote!(crate::Sampled::Instant),
+                Sampled::MeanBefore => quote!(crate::Sampled::MeanBefore),
+            };
+            quote!(crate::Variable {
+                name: #n,
+                unit: #u,
+                doc: #doc,
+                observed: #observed,
+                sampled: #sampled
+            })
         });
         let len = Literal::usize_unsuffixed(vs.len());
         quote!([crate::Variable; #len] = [#(#items),*])

@@ -42,6 +42,22 @@ pub struct Variable {
     pub doc: String,
     /// Where an output is measured (always [`Observed::Always`] for states and inputs).
     pub observed: Observed,
+    /// What an input's sample stands for (always [`Sampled::Instant`] for states and outputs).
+    pub sampled: Sampled,
+}
+
+/// What an input's sample stands for: by default the value at its time stamp, interpolated
+/// linearly between samples; `#[sampled(mean_before)]` before an `input` makes it the mean over
+/// the interval that ends at its time stamp, held over that interval, as a rate gyro's (and an
+/// accelerometer's) filtered reading is and as strapdown integration reads it. The two put the
+/// estimate half a sample apart in time, which no sensor's data can tell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Sampled {
+    /// The value at the sample's time, linear between samples.
+    #[default]
+    Instant,
+    /// The mean over the interval before the sample.
+    MeanBefore,
 }
 
 /// Where an output is measured: `#[observed(at_rest)]` before an `output` limits it to the
@@ -214,7 +230,7 @@ struct RawParameter {
 
 enum Item {
     State(Ident, LitStr, String),
-    Input(Ident, LitStr, String),
+    Input(Ident, LitStr, String, Sampled),
     Param(Box<RawParameter>),
     Const(Ident, LitStr, String, SynExpr),
     Let(Ident, SynExpr),
@@ -222,15 +238,27 @@ enum Item {
     Output(Ident, LitStr, String, Observed, SynExpr),
 }
 
+/// The doc comment of an item that takes no attribute.
 fn doc_of(attrs: &[Attribute]) -> syn::Result<String> {
-    let (doc, observed) = doc_and_observed(attrs)?;
-    if let Some(span) = observed.map(|(_, span)| span) {
-        return Err(syn::Error::new(
-            span,
-            "`#[observed(...)]` belongs before an `output`",
-        ));
+    let a = attributes(attrs)?;
+    a.refuse_observed()?;
+    a.refuse_sampled()?;
+    Ok(a.doc)
+}
+
+/// What `#[sampled(...)]` holds: `instant` or `mean_before`.
+fn parse_sampled(input: ParseStream) -> syn::Result<Sampled> {
+    let which: Ident = input.parse().map_err(|e| {
+        syn::Error::new(e.span(), "`sampled` takes one of `instant`, `mean_before`")
+    })?;
+    match which.to_string().as_str() {
+        "instant" => Ok(Sampled::Instant),
+        "mean_before" => Ok(Sampled::MeanBefore),
+        other => Err(syn::Error::new(
+            which.span(),
+            format!("`sampled({other})`: expected `instant` or `mean_before`"),
+        )),
     }
-    Ok(doc)
 }
 
 /// What `#[observed(...)]` holds: `at_rest`, `disturbed`, `always` or
@@ -305,26 +333,71 @@ fn parse_number(input: ParseStream) -> syn::Result<(f64, Span)> {
     Ok((if negative.is_some() { -value } else { value }, lit.span()))
 }
 
-/// The doc comment and the `#[observed(...)]` attribute (with its position) of an item.
-fn doc_and_observed(
-    attrs: &[Attribute],
-) -> syn::Result<(String, Option<(Observed, proc_macro2::Span)>)> {
+/// An item's doc comment and attributes, each attribute with its position.
+struct Attributes {
+    doc: String,
+    observed: Option<(Observed, proc_macro2::Span)>,
+    sampled: Option<(Sampled, proc_macro2::Span)>,
+}
+
+impl Attributes {
+    fn refuse_observed(&self) -> syn::Result<()> {
+        match self.observed {
+            Some((_, span)) => Err(syn::Error::new(
+                span,
+                "`#[observed(...)]` belongs before an `output`",
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn refuse_sampled(&self) -> syn::Result<()> {
+        match self.sampled {
+            Some((_, span)) => Err(syn::Error::new(
+                span,
+                "`#[sampled(...)]` belongs before an `input`",
+            )),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Reads `#[name(...)]` into `slot` with `parse`, refusing a second one.
+fn once<T>(
+    slot: &mut Option<(T, proc_macro2::Span)>,
+    a: &Attribute,
+    parse: fn(ParseStream) -> syn::Result<T>,
+    name: &str,
+) -> syn::Result<()> {
+    let value = a.parse_args_with(parse)?;
+    if slot.is_some() {
+        return Err(syn::Error::new(
+            a.span(),
+            format!("duplicate `#[{name}(...)]`"),
+        ));
+    }
+    *slot = Some((value, a.span()));
+    Ok(())
+}
+
+/// The doc comment and the `#[observed(...)]` and `#[sampled(...)]` attributes of an item.
+fn attributes(attrs: &[Attribute]) -> syn::Result<Attributes> {
     let mut lines = Vec::new();
-    let mut observed = None;
+    let (mut observed, mut sampled) = (None, None);
     for a in attrs {
         if a.path().is_ident("observed") {
-            let o = a.parse_args_with(parse_observed)?;
-            if observed.is_some() {
-                return Err(syn::Error::new(a.span(), "duplicate `#[observed(...)]`"));
-            }
-            observed = Some((o, a.span()));
+            once(&mut observed, a, parse_observed, "observed")?;
+            continue;
+        }
+        if a.path().is_ident("sampled") {
+            once(&mut sampled, a, parse_sampled, "sampled")?;
             continue;
         }
         if !a.path().is_ident("doc") {
             return Err(syn::Error::new(
                 a.span(),
-                "only doc comments (and `#[observed(at_rest)]` before an `output`) are allowed \
-                 here",
+                "only doc comments, `#[observed(...)]` before an `output` and `#[sampled(...)]` \
+                 before an `input` are allowed here",
             ));
         }
         if let syn::Meta::NameValue(nv) = &a.meta
@@ -335,7 +408,11 @@ fn doc_and_observed(
             lines.push(s.value().trim().to_owned());
         }
     }
-    Ok((lines.join(" ").trim().to_owned(), observed))
+    Ok(Attributes {
+        doc: lines.join(" ").trim().to_owned(),
+        observed,
+        sampled,
+    })
 }
 
 impl Parse for RawModel {
@@ -365,7 +442,9 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
     let attrs = input.call(Attribute::parse_outer)?;
     let look = input.lookahead1();
     if look.peek(kw::output) {
-        let (doc, observed) = doc_and_observed(&attrs)?;
+        let a = attributes(&attrs)?;
+        a.refuse_sampled()?;
+        let (doc, observed) = (a.doc, a.observed);
         input.parse::<kw::output>()?;
         let name = input.parse()?;
         let unit = parse_unit(input)?;
@@ -380,15 +459,21 @@ fn parse_item(input: ParseStream) -> syn::Result<Item> {
         input.parse::<Token![;]>()?;
         return Ok(item);
     }
+    if look.peek(kw::input) {
+        let a = attributes(&attrs)?;
+        a.refuse_observed()?;
+        input.parse::<kw::input>()?;
+        let name = input.parse()?;
+        let sampled = a.sampled.map_or(Sampled::Instant, |(s, _)| s);
+        let item = Item::Input(name, parse_unit(input)?, a.doc, sampled);
+        input.parse::<Token![;]>()?;
+        return Ok(item);
+    }
     let doc = doc_of(&attrs)?;
     let item = if look.peek(kw::state) {
         input.parse::<kw::state>()?;
         let name = input.parse()?;
         Item::State(name, parse_unit(input)?, doc)
-    } else if look.peek(kw::input) {
-        input.parse::<kw::input>()?;
-        let name = input.parse()?;
-        Item::Input(name, parse_unit(input)?, doc)
     } else if look.peek(kw::param) {
         input.parse::<kw::param>()?;
         let name = input.parse()?;
@@ -551,6 +636,33 @@ model heading {
             e.message,
             "`pseudo(rate = …)`: expected `value`, `every` or `std`"
         );
+    }
+
+    #[test]
+    fn an_input_can_be_sampled_as_the_mean_before_its_sample() {
+        let with =
+            |attr: &str| GOOD.replace("    input rate", &format!("    {attr}\n    input rate"));
+        let d = parse_definition(&with("/// The gyro.\n    #[sampled(mean_before)]")).unwrap();
+        assert_eq!(d.inputs[0].sampled, Sampled::MeanBefore);
+        assert_eq!(d.inputs[0].doc, "The gyro.");
+        assert_eq!(
+            parse_definition(GOOD).unwrap().inputs[0].sampled,
+            Sampled::Instant
+        );
+        let d = parse_definition(&with("#[sampled(instant)]")).unwrap();
+        assert_eq!(d.inputs[0].sampled, Sampled::Instant);
+        let e = error_of(&with("#[sampled(averaged)]"));
+        assert_eq!(
+            e.message,
+            "`sampled(averaged)`: expected `instant` or `mean_before`"
+        );
+        assert_eq!((e.line, e.column + 1), (6, 15));
+        let e = error_of(&with("#[sampled(instant)] #[sampled(mean_before)]"));
+        assert_eq!(e.message, "duplicate `#[sampled(...)]`");
+        let e = error_of(&GOOD.replace("    output psi", "    #[sampled(mean_before)] output psi"));
+        assert_eq!(e.message, "`#[sampled(...)]` belongs before an `input`");
+        let e = error_of(&GOOD.replace("    state psi", "    #[sampled(mean_before)] state psi"));
+        assert_eq!(e.message, "`#[sampled(...)]` belongs before an `input`");
     }
 
     #[test]

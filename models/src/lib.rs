@@ -18,6 +18,19 @@ pub struct Variable {
     pub doc: &'static str,
     /// Where an output is measured (`Always` for states and inputs).
     pub observed: Observed,
+    /// What an input's sample stands for (`Instant` for states and outputs).
+    pub sampled: Sampled,
+}
+
+/// What an input's sample stands for, as its definition says (`#[sampled(mean_before)]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sampled {
+    /// The value at the sample's time stamp: the integration interpolates linearly between
+    /// samples.
+    Instant,
+    /// The mean over the interval that ends at the sample's time stamp (a filtered rate gyro's
+    /// reading, the strapdown convention): the integration holds it over that interval.
+    MeanBefore,
 }
 
 /// Where an output is measured, as its definition says (`#[observed(at_rest)]`).

@@ -9,7 +9,7 @@ use syn::{BinOp, Expr as SynExpr, Ident, Lit, LitStr, UnOp};
 
 use super::{
     Constant, Definition, DefinitionError, Expr, FUNCTIONS, Item, Observed, Parameter, RawModel,
-    RawParameter, Variable,
+    RawParameter, Sampled, Variable,
 };
 
 fn number(e: &SynExpr) -> Result<f64, DefinitionError> {
@@ -175,6 +175,7 @@ impl RawModel {
             unit: unit.value(),
             doc: doc.to_owned(),
             observed: Observed::Always,
+            sampled: Sampled::Instant,
         };
         for item in &self.items {
             match item {
@@ -184,9 +185,12 @@ impl RawModel {
                     state_spans.push(name.span());
                     dynamics.push(None);
                 }
-                Item::Input(name, unit, doc) => {
+                Item::Input(name, unit, doc, sampled) => {
                     scope.declare(name, "an input")?;
-                    def.inputs.push(variable(name, unit, doc));
+                    def.inputs.push(Variable {
+                        sampled: *sampled,
+                        ..variable(name, unit, doc)
+                    });
                 }
                 Item::Param(raw) => {
                     let RawParameter {

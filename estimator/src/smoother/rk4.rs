@@ -2,7 +2,7 @@
 //! Jacobians of the discrete map propagated through its stages (see the smoother's module
 //! documentation). Apart from the passes, which only read its result.
 
-use telemark_models::{DynamicsOutputs, Model, Point};
+use telemark_models::{DynamicsOutputs, Model, Point, Sampled};
 
 use super::{all_finite, linalg};
 
@@ -51,12 +51,13 @@ const STAGE_ERRORS: [&str; 4] = [
     "model dynamics or Jacobians at RK4 stage 4",
 ];
 
-/// The input of RK4 stage `stage` (0-3), interpolated linearly between the interval's ends.
-pub(super) fn stage_input(u0: f64, u1: f64, stage: usize) -> f64 {
-    match stage {
-        0 => u0,
-        3 => u1,
-        _ => 0.5 * (u0 + u1),
+/// The input of RK4 stage `stage` (0-3): interpolated linearly between the interval's ends, or
+/// the end's sample held over the interval if it is the mean over the interval.
+pub(super) fn stage_input(u0: f64, u1: f64, stage: usize, sampled: Sampled) -> f64 {
+    match (sampled, stage) {
+        (Sampled::MeanBefore, _) | (Sampled::Instant, 3) => u1,
+        (Sampled::Instant, 0) => u0,
+        (Sampled::Instant, _) => 0.5 * (u0 + u1),
     }
 }
 
@@ -136,10 +137,12 @@ impl Rk4 {
         const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
         self.ksum.fill(0.0);
         self.jsum.fill(0.0);
+        let inputs = model.inputs();
         for stage in 0..4 {
             self.stage_point(iv.x, OFFSET[stage] * h, stage == 0);
             for j in 0..nu {
-                self.us[j] = stage_input(iv.u0[j], iv.u1[j], stage) + iv.w.map_or(0.0, |w| w[j]);
+                let u = stage_input(iv.u0[j], iv.u1[j], stage, inputs[j].sampled);
+                self.us[j] = u + iv.w.map_or(0.0, |w| w[j]);
             }
             let at = Point {
                 x: &self.xs,

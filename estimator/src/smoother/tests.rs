@@ -3,7 +3,7 @@
 use super::*;
 use nalgebra::{DMatrix, DVector};
 use std::ops::AddAssign;
-use telemark_models::{Constant, FunctionInfo, Parameter, StepOutputs, Variable};
+use telemark_models::{Constant, FunctionInfo, Parameter, Sampled, StepOutputs, Variable};
 
 // ---------------------------------------------------------------------------------------------
 // Hand-written models
@@ -15,6 +15,7 @@ const fn var(name: &'static str, unit: &'static str) -> Variable {
         unit,
         doc: "",
         observed: telemark_models::Observed::Always,
+        sampled: telemark_models::Sampled::Instant,
     }
 }
 
@@ -241,8 +242,9 @@ impl Hand for Heading {
     }
 }
 
-/// Unit vector `[cos ψ, sin ψ]` rotated by the bias-corrected rate: `x' = (u − p0) [−x1, x0]`.
-struct Rotor;
+/// Unit vector `[cos ψ, sin ψ]` rotated by the bias-corrected rate: `x' = (u − p0) [−x1, x0]`,
+/// its rate sampled as the field says.
+struct Rotor(Sampled);
 
 impl Hand for Rotor {
     fn states(&self) -> &'static [Variable] {
@@ -250,8 +252,15 @@ impl Hand for Rotor {
         &S
     }
     fn inputs(&self) -> &'static [Variable] {
-        const S: [Variable; 1] = [var("rate", "rad/s")];
-        &S
+        const INSTANT: [Variable; 1] = [var("rate", "rad/s")];
+        const MEAN_BEFORE: [Variable; 1] = [Variable {
+            sampled: Sampled::MeanBefore,
+            ..INSTANT[0]
+        }];
+        match self.0 {
+            Sampled::Instant => &INSTANT,
+            Sampled::MeanBefore => &MEAN_BEFORE,
+        }
     }
     fn parameters(&self) -> &'static [Parameter] {
         const S: [Parameter; 1] = [par("bias")];
@@ -648,7 +657,7 @@ fn smoother_rk4_jacobians_match_finite_differences() {
 /// 3. RK4 with linearly interpolated inputs is fourth-order accurate.
 #[test]
 fn smoother_rk4_interpolated_inputs_fourth_order() {
-    let model = W(Rotor);
+    let model = W(Rotor(Sampled::Instant));
     let (a, b, bias, psi0) = (1.0, 3.0, 0.2, 0.3);
     let t_end = 2.0;
     let psi = |t: f64| psi0 + (a - bias) * t + 0.5 * b * t * t;
@@ -682,6 +691,59 @@ fn smoother_rk4_interpolated_inputs_fourth_order() {
             "halving the step reduced the error by {ratio}, expected ~16"
         );
     }
+}
+
+/// 3b. A rate sampled as the mean over the interval before each sample, held over it, turns the
+/// rotor by exactly that mean: on a ramp of rate the integral is exact to RK4's error, where the
+/// same samples read as instants put the rotor half a sample late (an error that only halves
+/// when the step does).
+#[test]
+fn smoother_rk4_holds_an_input_sampled_as_the_mean_before() {
+    let (a, b, bias, psi0) = (1.0, 3.0, 0.2, 0.3);
+    let t_end = 2.0;
+    let psi = |t: f64| psi0 + (a - bias) * t + 0.5 * b * t * t;
+    let error = |sampled: Sampled, steps: usize| -> f64 {
+        let model = W(Rotor(sampled));
+        let h = t_end / steps as f64;
+        let mean_before = |t: f64| a + b * (t - 0.5 * h);
+        let mut rk = Rk4::new(&model);
+        let mut x = vec![psi0.cos(), psi0.sin()];
+        for k in 0..steps {
+            let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+            let iv = Interval {
+                x: &x,
+                u0: &[mean_before(t0)],
+                u1: &[mean_before(t1)],
+                w: None,
+                p: &[bias],
+                c: &[],
+                h,
+            };
+            rk.step(&model, &iv).unwrap();
+            x.copy_from_slice(rk.x_next());
+        }
+        let exact = [psi(t_end).cos(), psi(t_end).sin()];
+        ((x[0] - exact[0]).powi(2) + (x[1] - exact[1]).powi(2)).sqrt()
+    };
+    let (held, held_fine) = (
+        error(Sampled::MeanBefore, 40),
+        error(Sampled::MeanBefore, 80),
+    );
+    let (instant, instant_fine) = (error(Sampled::Instant, 40), error(Sampled::Instant, 80));
+    let ratio = held / held_fine;
+    assert!(
+        (14.0..18.5).contains(&ratio),
+        "held: halving the step gave {ratio}, expected ~16"
+    );
+    let ratio = instant / instant_fine;
+    assert!(
+        (1.8..2.2).contains(&ratio),
+        "as instants: halving the step gave {ratio}, expected ~2"
+    );
+    assert!(
+        instant > 100.0 * held,
+        "as instants {instant} against held {held}"
+    );
 }
 
 /// 4. The EKF log-likelihood equals the joint Gaussian log-density of all measurements.
@@ -1013,7 +1075,8 @@ fn smoother_workspace_reuse_is_identical_and_does_not_reallocate() {
             input_extra_var: Vec::new(),
         },
     };
-    sm.run(&W(Rotor), &other.problem()).unwrap();
+    sm.run(&W(Rotor(Sampled::Instant)), &other.problem())
+        .unwrap();
     let last = sm.run(&lin, &d.problem()).unwrap();
     assert_eq!(last.x_smooth, reference.x_smooth);
     assert_eq!(last.innovation_cov, reference.innovation_cov);

@@ -63,6 +63,7 @@ impl Tangent {
         let cols = self.cols;
         let nq = nx + nu;
         self.dj.fill(0.0);
+        let inputs = model.inputs();
         for stage in 0..4 {
             let c = OFFSET[stage] * h;
             // Base stage point and D = ∂xs/∂(x, w) = [I 0] + c dk_{i−1}.
@@ -81,7 +82,7 @@ impl Tangent {
                 self.d[i * nq + i] += 1.0;
             }
             for j in 0..nu {
-                self.us[j] = stage_input(u0[j], u1[j], stage);
+                self.us[j] = stage_input(u0[j], u1[j], stage, inputs[j].sampled);
             }
             let at = Point {
                 x: &self.xs,
