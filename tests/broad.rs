@@ -66,7 +66,7 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
 
     let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
     assert_eq!(score["samples"], 32_280);
-    // Measured 0.74° / 0.54° / 0.50° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
+    // Measured 0.66° / 0.52° / 0.40° (README); VQF's offline 9D mode has 1.01° / 0.97° / 0.31°.
     // The total against the bar, 0.8× VQF's (0.87° before the soft-iron couplings); the
     // heading and the inclination against regression bars: an attitude that lost the
     // magnetometer's heading or the gyro scale factors is several degrees off.
@@ -77,7 +77,7 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
         "inclination {}",
         rmse("inclination")
     );
-    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.29 on the
+    // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.16 on the
     // total (1.63 with κ from the innovations alone, 12.9 with the σ of white noise before the
     // couplings), the bar [0.5, 2].
     let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
@@ -85,22 +85,24 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
         (0.5..=2.0).contains(&normalised),
         "RMS(error/σ) {normalised}"
     );
-    // The clocks' diagnostic: the estimate agrees best with the truth 1.25 samples (4.4 ms)
-    // earlier, 0.61° total there (README); a lag near zero or beyond two samples would mean
-    // the estimate's timing (the gyro's interpolation, the magnetometer's delay) had moved.
+    // The clocks' diagnostic: the estimate agrees best with the truth 0.75 samples (2.6 ms)
+    // earlier, 0.61° total there (README), as VQF's does (0.5-1 samples); 1.25 samples when the
+    // gyro's samples were read as instants, half a sample later. A lag beyond that would mean the
+    // estimate's timing (the gyro's sampling, the magnetometer's delay) had moved.
     let best = &score["best_alignment"];
     let lag = best["lag_samples"].as_f64().expect("a lag");
-    assert!((0.5..=2.0).contains(&lag), "lag {lag} samples");
+    assert!((0.25..=1.0).contains(&lag), "lag {lag} samples");
     let aligned = best["total"]["rmse_deg"].as_f64().expect("a number");
-    assert!(aligned < 0.9 * rmse("total"), "{aligned}° aligned");
+    assert!(aligned <= rmse("total"), "{aligned}° aligned");
 }
 
 #[test]
 fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
     let dir = tempfile::tempdir().expect("temp dir");
     let (_, score) = estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path(), &[]);
-    // Measured 2.21° total against VQF's 5.24°; RMS(error/σ) 1.52 (2.73 with κ from the
-    // innovations alone, the magnetometer's along its reading left out).
+    // Measured 1.82° total against VQF's 5.24°; RMS(error/σ) 1.23 (2.73 with κ from the
+    // innovations alone, the magnetometer's along its reading left out, before the gyro's
+    // samples were read as the mean before them).
     let total = score["total"]["rmse_deg"].as_f64().expect("a number");
     assert!(total <= 0.8 * 5.24, "total {total}");
     let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
@@ -111,10 +113,10 @@ fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
 }
 
 /// Trial 29, where a magnet disturbs the field: `imu_9d`'s heading error there is its tilt's
-/// through the dip (3.54° total, 1.77° inclination); `imu_9d_nav`, the accelerometer integrated
-/// into a bounded position, halves it, below VQF's 1.81°.
+/// through the dip (3.26° total, 1.43° inclination); `imu_9d_nav`, the accelerometer integrated
+/// into a bounded position, is within the bars on the total and the σ.
 #[test]
-fn the_magnet_trial_navigated_is_within_vqf_and_its_inclination_below_imu_9d() {
+fn the_magnet_trial_navigated_is_within_the_bars_on_its_total_and_its_sigma() {
     let dir = tempfile::tempdir().expect("temp dir");
     let (out, score) = estimate_and_score(
         "29_disturbed_stationary_magnet_B.csv.gz",
@@ -122,12 +124,20 @@ fn the_magnet_trial_navigated_is_within_vqf_and_its_inclination_below_imu_9d() {
         &["--model", "imu_9d_nav"],
     );
     let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
-    // Measured 1.77° / 1.15° / 1.34° (README).
-    assert!(rmse("total") <= 1.81, "total {}", rmse("total"));
+    // Measured 1.28° / 0.84° / 0.96° (README; 1.77° / 1.15° / 1.34° with the gyro's and the
+    // accelerometer's samples read as instants), against VQF's 1.81° / 1.60° / 0.85°: the total
+    // against the bar, 0.8× VQF's, the inclination against a regression bar.
+    assert!(rmse("total") <= 0.8 * 1.81, "total {}", rmse("total"));
     assert!(
-        rmse("inclination") < 1.5,
+        rmse("inclination") < 1.2,
         "inclination {}",
         rmse("inclination")
+    );
+    // RMS(error/σ) measured 1.58, the bar [0.5, 2].
+    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
+    assert!(
+        (0.5..=2.0).contains(&normalised),
+        "RMS(error/σ) {normalised}"
     );
     let params: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("params"))

@@ -126,6 +126,10 @@ struct Variant {
     first_rest_field: [f64; 3],
     /// Amplitude of the sensor's translation in motion, m (a hand that sways as it turns).
     sway: f64,
+    /// The accelerometer's reading is the mean over the interval before its sample, as
+    /// `imu_9d_nav` reads its input, instead of the value at its time, as `imu_9d` reads its
+    /// output.
+    acc_mean_before: bool,
 }
 
 /// The whole recording (rest, motion, rest) of a sensor with BROAD's noise.
@@ -134,6 +138,7 @@ const PLAIN: Variant = Variant {
     span: (0.0, f64::INFINITY),
     first_rest_field: [0.0; 3],
     sway: 0.0,
+    acc_mean_before: false,
 };
 
 /// The sensor's position in NED, m: in motion three incommensurate sines of amplitude `sway`
@@ -159,6 +164,21 @@ fn acceleration(t: f64, sway: f64) -> [f64; 3] {
     std::array::from_fn(|i| (a[i] - 2.0 * b[i] + c[i]) / (h * h))
 }
 
+/// A reading as `#[sampled(mean_before)]` reads it: the mean over the interval before sample `k`
+/// of `signal(t, j)` at the midpoints `t` of the truth's sub-steps `j` (where the rates that
+/// turned it were taken); the first sample's is its first sub-step's.
+fn mean_before(k: usize, signal: impl Fn(f64, usize) -> [f64; 3]) -> [f64; 3] {
+    let dt = 1.0 / (RATE_HZ * SUBSTEPS as f64);
+    let steps = k.saturating_sub(1) * SUBSTEPS..(k * SUBSTEPS).max(1);
+    let mut mean = [0.0; 3];
+    for j in steps.clone() {
+        for (m, s) in mean.iter_mut().zip(signal((j as f64 + 0.5) * dt, j)) {
+            *m += s / steps.len() as f64;
+        }
+    }
+    mean
+}
+
 /// Writes the recording in BROAD's columns, the truth in its ENU convention.
 fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
     let Variant {
@@ -166,6 +186,7 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
         span,
         first_rest_field,
         sway,
+        acc_mean_before,
     } = variant;
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
@@ -216,12 +237,23 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
     for k in 0..n {
         let t = k as f64 * h;
         let q = fine[k * SUBSTEPS];
-        let w = body_rate(t, amplitude);
+        let w = mean_before(k, |t, _| body_rate(t, amplitude));
         let gyro: [f64; 3] = std::array::from_fn(|i| {
             (1.0 + gyro_scale[i]) * w[i] + gyro_bias[i] + gyro_noise.sample(&mut rng)
         });
-        let a = acceleration(t, sway);
-        let specific_force = to_sensor(q, [a[0], a[1], a[2] - GRAVITY]);
+        let specific_force_at = |t: f64, q: Quat| {
+            let a = acceleration(t, sway);
+            to_sensor(q, [a[0], a[1], a[2] - GRAVITY])
+        };
+        let specific_force = if acc_mean_before {
+            mean_before(k, |t, j| {
+                let sum: Quat = std::array::from_fn(|i| fine[j][i] + fine[j + 1][i]);
+                let norm = sum.iter().map(|v| v * v).sum::<f64>().sqrt();
+                specific_force_at(t, sum.map(|v| v / norm))
+            })
+        } else {
+            specific_force_at(t, q)
+        };
         let acc = specific_force.map(|a| a + acc_noise.sample(&mut rng));
         let b = to_sensor(fine[(k * SUBSTEPS).saturating_sub(delay_steps)], field_ned);
         let soft = [
@@ -383,19 +415,27 @@ fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
 /// A sensor that sways by 0.3 m as it turns (1 m/s² of its own acceleration, 6° of tilt if read
 /// as gravity): `imu_9d_nav` integrates the accelerometer and finds the errors, gravity and the
 /// attitude within their σ, its inclination well below `imu_9d`'s, which takes the sway for
-/// noise.
+/// noise. Each model gets the accelerometer it describes (the same motion and noise).
 #[test]
 fn a_swaying_sensor_navigated_gives_its_true_errors_and_a_better_inclination() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let recording = dir.path().join("synthetic.csv");
+    let (recording, averaged) = (
+        dir.path().join("synthetic.csv"),
+        dir.path().join("mean.csv"),
+    );
     let variant = Variant { sway: 0.3, ..PLAIN };
     write_recording(&recording, [1.6, 1.3, 1.9], variant);
+    let variant = Variant {
+        acc_mean_before: true,
+        ..variant
+    };
+    write_recording(&averaged, [1.6, 1.3, 1.9], variant);
     let inclination = |score: &serde_json::Value| {
         score["inclination"]["rmse_deg"]
             .as_f64()
             .expect("inclination")
     };
-    let navigated = check_estimate(&recording, &dir.path().join("nav"), "imu_9d_nav", variant);
+    let navigated = check_estimate(&averaged, &dir.path().join("nav"), "imu_9d_nav", variant);
     let plain = dir.path().join("plain");
     let (rec, est) = (
         recording.to_str().expect("utf-8"),

@@ -623,7 +623,7 @@ fn compare_with_central(
 }
 
 /// Sensitivities of `mode` at θ with the engine `sens` (`R_i` relaxed at θ first).
-fn collected<M: Model>(
+fn collected<M: Model + ?Sized>(
     model: &M,
     setup: &Setup,
     mode: CostMode,
@@ -670,7 +670,12 @@ fn the_split_sensitivity_pass_equals_one_run() {
 
 /// Analytic vs central differences for every residual, innovation-covariance and smoothed-state
 /// sensitivity of `mode`; most significant entries must be checked.
-fn analytic_matches_central<M: Model>(model: &M, setup: &Setup, theta: &[f64], label: &str) {
+fn analytic_matches_central<M: Model + ?Sized>(
+    model: &M,
+    setup: &Setup,
+    theta: &[f64],
+    label: &str,
+) {
     for mode in [CostMode::Pem, CostMode::Fem, CostMode::Paper] {
         let an = collected(model, setup, mode, Sensitivities::Analytic, theta);
         let fd = |rel_step| Sensitivities::FdCentral { rel_step };
@@ -759,6 +764,38 @@ fn analytic_sensitivities_of_the_quaternion_model_equal_central_differences() {
     theta.extend_from_slice(&euler[3..]);
     let theta = with_noise(&setup, theta);
     analytic_matches_central(&model, &setup, &theta, "quaternion");
+}
+
+/// A model whose inputs are sampled as the mean before each sample (`imu_9d`'s gyro) gets exact
+/// sensitivities too: the tangent pass holds its inputs over each interval as the smoother does.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn analytic_sensitivities_of_a_model_with_held_inputs_equal_central_differences() {
+    let model = telemark_models::by_name("imu_9d").expect("compiled in");
+    let held = |u: &telemark_models::Variable| u.sampled == telemark_models::Sampled::MeanBefore;
+    assert!(model.inputs().iter().all(held));
+    let case = Case::light(Side::Left, 5);
+    let phases = Phases::without_jump(case.phases.static_windows.clone());
+    let level = HillGeometry {
+        gamma: 0.0,
+        alpha: 0.0,
+    };
+    let setup = prepare(
+        model,
+        &case.recording,
+        &phases,
+        &level,
+        &[],
+        &Settings::default(),
+    )
+    .unwrap();
+    let sensor_errors = model.nx() + model.np();
+    let theta = setup.theta0[..sensor_errors]
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v + 1e-3 * [1.0, -2.0, 1.5][i % 3])
+        .collect();
+    analytic_matches_central(model, &setup, &with_noise(&setup, theta), "imu_9d");
 }
 
 /// The extended models of issue #11 get exact sensitivities with no estimator change.
