@@ -1,7 +1,7 @@
 //! The consistency panel: per noise class the mean normalised innovation squared of the
-//! sensors, a dot on its 99.9 % χ² band, and the pseudo attitude as its own entry below. At a
-//! fit whose noise model is right each dot lies in its band; one outside is drawn and written
-//! in red.
+//! sensors, a dot on its 99.9 % χ² band, and the pseudo attitude and a definition's pseudo
+//! readings as entries of their own below. At a fit whose noise model is right each dot lies in
+//! its band; one outside is drawn and written in red.
 
 use std::ops::Range;
 
@@ -26,6 +26,16 @@ pub struct Consistency {
     /// The pseudo attitude's, all its samples together. Its σ is a conservative bound, so it
     /// normally lies below its band; only above it is it a finding.
     pub pseudo: Option<ConsistencyEntry>,
+    /// A definition's pseudo readings (`imu_9d_nav`'s position), all together: their σ, too, is
+    /// a declared bound.
+    pub readings: Option<ConsistencyEntry>,
+}
+
+impl Consistency {
+    /// The entries whose σ is a bound, drawn apart below the classes.
+    fn bounded(&self) -> impl Iterator<Item = &ConsistencyEntry> {
+        self.pseudo.iter().chain(&self.readings)
+    }
 }
 
 /// One entry: `Σ ν_kᵀ S_k⁻¹ ν_k / Σ m_k` and its band, per degree of freedom.
@@ -45,7 +55,7 @@ enum Verdict {
     Within,
     Above,
     Below,
-    /// The pseudo attitude below its band: its σ is pessimistic, as it is meant to be.
+    /// A pseudo entry below its band: its σ is pessimistic, as it is meant to be.
     BelowAsBounded,
 }
 
@@ -92,10 +102,15 @@ struct Placed<'a> {
     verdict: Verdict,
 }
 
-/// The entries top to bottom (the classes, then the pseudo attitude a little apart), and the
+/// The entries top to bottom (the classes, then the pseudo entries a little apart), and the
 /// chart's height in rows.
 fn place(c: &Consistency) -> (Vec<Placed<'_>>, f64) {
-    let gap = if c.pseudo.is_some() { 1.4 } else { 0.0 };
+    let bounded = c.bounded().count();
+    let gap = if bounded > 0 {
+        bounded as f64 + 0.4
+    } else {
+        0.0
+    };
     let height = c.classes.len() as f64 + gap;
     let mut rows: Vec<Placed> = c
         .classes
@@ -107,10 +122,10 @@ fn place(c: &Consistency) -> (Vec<Placed<'_>>, f64) {
             verdict: Verdict::of(entry, false),
         })
         .collect();
-    if let Some(entry) = &c.pseudo {
+    for (i, entry) in c.bounded().enumerate() {
         rows.push(Placed {
             entry,
-            y: 0.5,
+            y: bounded as f64 - 0.5 - i as f64,
             verdict: Verdict::of(entry, true),
         });
     }
@@ -121,7 +136,7 @@ fn place(c: &Consistency) -> (Vec<Placed<'_>>, f64) {
 /// that went wrong: tens or hundreds) is drawn at the right edge rather than squeezing the
 /// bands into a few pixels.
 fn x_range(c: &Consistency) -> Range<f64> {
-    let entries = || c.classes.iter().chain(&c.pseudo);
+    let entries = || c.classes.iter().chain(c.bounded());
     let finite_max =
         |v: &mut dyn Iterator<Item = f64>| v.filter(|x| x.is_finite()).fold(0.0f64, f64::max);
     let upper = finite_max(&mut entries().map(|e| e.upper));
@@ -133,12 +148,16 @@ fn x_range(c: &Consistency) -> Range<f64> {
 pub(super) fn draw_consistency(area: &Area, letter: char, c: &Consistency) -> DrawResult {
     let (rows, height) = place(c);
     let x = x_range(c);
-    let note = c.pseudo.is_some();
+    let note = note_lines(c);
     let mut chart = ChartBuilder::on(area)
         .margin_left(10)
         .margin_top(6)
         .margin_right(430)
-        .margin_bottom(if note { 44 } else { 6 })
+        .margin_bottom(if note.is_empty() {
+            6
+        } else {
+            4 + 20 * note.len() as u32
+        })
         .y_label_area_size(140)
         .x_label_area_size(48)
         .caption(
@@ -174,10 +193,7 @@ pub(super) fn draw_consistency(area: &Area, letter: char, c: &Consistency) -> Dr
         draw_entry(&mut chart, row, x.end)?;
     }
     draw_words(area, &chart, &rows, c.band)?;
-    if note {
-        draw_note(area)?;
-    }
-    Ok(())
+    draw_note(area, &note)
 }
 
 /// An entry's band, and its dot (at the right edge, with its value, if beyond the axis).
@@ -274,17 +290,31 @@ fn draw_columns(
     Ok(())
 }
 
-/// What the pseudo attitude's entry means, under the chart.
-fn draw_note(area: &Area) -> DrawResult {
+/// What the pseudo entries mean, for the note under the chart.
+fn note_lines(c: &Consistency) -> Vec<&'static str> {
+    let mut lines = Vec::new();
+    if c.pseudo.is_some() {
+        lines.extend([
+            "Note: the pseudo attitude's σ is a conservative bound, so it normally lies below its band;",
+            "above it, the skis did not follow the hill's geometry as the hill and the phases say.",
+        ]);
+    }
+    if c.readings.is_some() {
+        lines.extend([
+            "Note: the pseudo readings' σ is the model definition's bound, so they normally lie below",
+            "their band; above it, the state they bound strayed further than the definition allows.",
+        ]);
+    }
+    lines
+}
+
+/// The note under the chart, its lines from the bottom up.
+fn draw_note(area: &Area, lines: &[&str]) -> DrawResult {
     let (_, h) = area.dim_in_pixel();
     let style = (FONT, LABEL_PT)
         .into_font()
         .color(&GREY_800)
         .pos(Pos::new(HPos::Left, VPos::Bottom));
-    let lines = [
-        "Note: the pseudo attitude's σ is a conservative bound, so it normally lies below its band;",
-        "above it, the skis did not follow the hill's geometry as the hill and the phases say.",
-    ];
     for (k, line) in lines.iter().enumerate() {
         let y = h as i32 - 6 - 20 * (lines.len() - 1 - k) as i32;
         area.draw(&Text::new(*line, (20, y), style.clone()))?;
@@ -310,6 +340,7 @@ mod tests {
                 (0.907, 1.099),
                 2356,
             )),
+            readings: None,
         }
     }
 
@@ -383,6 +414,7 @@ mod tests {
             band: 0.999,
             classes: Vec::new(),
             pseudo: None,
+            readings: None,
         };
         let svg = render(&c);
         assert!(has_text(&svg, "no measurements to check"));
@@ -413,6 +445,7 @@ mod tests {
             band: 0.999,
             classes,
             pseudo: Some(entry("pseudo attitude", 0.014, 0.9, 1.1)),
+            readings: None,
         };
         assert_eq!(
             x_range(&c(vec![entry("still", 0.98, 0.94, 1.06)])),
@@ -430,11 +463,50 @@ mod tests {
             band: 0.999,
             classes: vec![entry("still", 1.0, 0.9, 1.1), entry("track", 1.0, 0.9, 1.1)],
             pseudo: Some(entry("pseudo attitude", 0.014, 0.9, 1.1)),
+            readings: None,
         };
         let (rows, height) = place(&c);
         let ys: Vec<f64> = rows.iter().map(|r| r.y).collect();
         assert_eq!(height, 3.4);
         assert_eq!(ys, vec![2.9, 1.9, 0.5]);
         assert_eq!(rows[2].verdict, Verdict::BelowAsBounded);
+    }
+
+    /// A recording without a hill: no pseudo attitude, the definition's pseudo readings apart
+    /// below the classes, with their own note, and red only above their band.
+    #[test]
+    fn a_definitions_pseudo_readings_are_an_entry_with_their_note() {
+        let mut c = Consistency {
+            band: 0.999,
+            classes: vec![
+                entry("still", 1.0, 0.9, 1.1),
+                entry("motion", 1.0, 0.9, 1.1),
+            ],
+            pseudo: None,
+            readings: Some(entry("pseudo readings", 0.3, 0.85, 1.17)),
+        };
+        let (rows, height) = place(&c);
+        let ys: Vec<f64> = rows.iter().map(|r| r.y).collect();
+        assert_eq!((height, ys), (3.4, vec![2.9, 1.9, 0.5]));
+        let svg = render(&c);
+        assert!(!text_tags(&svg, "pseudo readings")[0].contains(RED));
+        assert!(has_text(&svg, "below (see note)"));
+        assert!(svg.contains("bound, so they normally lie below"));
+        assert!(
+            !svg.contains("hill's geometry"),
+            "no pseudo attitude, no note on it"
+        );
+        c.readings = Some(entry("pseudo readings", 1.6, 0.85, 1.17));
+        let svg = render(&c);
+        assert!(text_tags(&svg, "pseudo readings")[0].contains(RED));
+        c.pseudo = Some(entry("pseudo attitude", 0.014, 0.9, 1.1));
+        let (rows, height) = place(&c);
+        assert!((height - 4.4).abs() < 1e-9, "{height}");
+        let ys: Vec<f64> = rows.iter().map(|r| r.y).collect();
+        let want = [3.9, 2.9, 1.5, 0.5];
+        assert!(
+            ys.iter().zip(want).all(|(y, w)| (y - w).abs() < 1e-9),
+            "{ys:?}"
+        );
     }
 }

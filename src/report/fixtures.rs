@@ -240,6 +240,7 @@ fn noise_report() -> NoiseReport {
                 (0.907, 1.099),
                 2356,
             )),
+            readings: None,
         },
     }
 }

@@ -87,6 +87,10 @@ pub(crate) fn noise_report(
                 .pseudo_attitude
                 .as_ref()
                 .map(|c| entry(c, "pseudo attitude")),
+            readings: check
+                .pseudo_readings
+                .as_ref()
+                .map(|c| entry(c, "pseudo readings")),
         },
     }
 }
