@@ -342,24 +342,23 @@ struct Attributes {
 
 impl Attributes {
     fn refuse_observed(&self) -> syn::Result<()> {
-        match self.observed {
-            Some((_, span)) => Err(syn::Error::new(
-                span,
-                "`#[observed(...)]` belongs before an `output`",
-            )),
-            None => Ok(()),
-        }
+        misplaced(
+            self.observed.map(|(_, span)| span),
+            "`#[observed(...)]` belongs before an `output`",
+        )
     }
 
     fn refuse_sampled(&self) -> syn::Result<()> {
-        match self.sampled {
-            Some((_, span)) => Err(syn::Error::new(
-                span,
-                "`#[sampled(...)]` belongs before an `input`",
-            )),
-            None => Ok(()),
-        }
+        misplaced(
+            self.sampled.map(|(_, span)| span),
+            "`#[sampled(...)]` belongs before an `input`",
+        )
     }
+}
+
+/// The error at an attribute (if there is one) that this item does not take.
+fn misplaced(span: Option<proc_macro2::Span>, message: &str) -> syn::Result<()> {
+    span.map_or(Ok(()), |span| Err(syn::Error::new(span, message)))
 }
 
 /// Reads `#[name(...)]` into `slot` with `parse`, refusing a second one.

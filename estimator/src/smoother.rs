@@ -73,6 +73,7 @@ use telemark_models::{Model, Point};
 
 pub use estimate::Estimate;
 pub use problem::{Measurements, Noise, NoiseDirections, Problem};
+pub(crate) use rk4::stage_input;
 use problem::{noise_classes, validate};
 use rk4::{Interval, Rk4};
 

@@ -8,7 +8,7 @@
 use nalgebra::{DMatrix, DVector};
 use telemark_models::{Model, Point};
 
-use crate::smoother::wrap_angle;
+use crate::smoother::{stage_input, wrap_angle};
 
 /// Gauss-Newton steps before giving up.
 const MAX_STEPS: usize = 50;
@@ -242,7 +242,8 @@ fn rotate<M: Model + ?Sized>(model: &M, x: &mut [f64], u: &[f64], p: &[f64], c: 
     }
 }
 
-/// RK4 steps of `x' = f(x, u)`, the input linear over each step, with their buffers.
+/// RK4 steps of `x' = f(x, u)`, the input over each step as the smoother's (linear, or held if
+/// sampled as the mean before), with their buffers.
 struct Rk4Step {
     k: [Vec<f64>; 4],
     xs: Vec<f64>,
@@ -276,8 +277,8 @@ impl Rk4Step {
                     *s = xi + a * h * d;
                 }
             }
-            for ((u, a0), a1) in us.iter_mut().zip(u0).zip(u1) {
-                *u = a0 + a * (a1 - a0);
+            for (j, u) in us.iter_mut().enumerate() {
+                *u = stage_input(u0[j], u1[j], stage, model.inputs()[j].sampled);
             }
             model.f(&Point { x: xs, u: us, p, c }, &mut k[stage]);
         }

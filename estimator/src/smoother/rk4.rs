@@ -53,7 +53,7 @@ const STAGE_ERRORS: [&str; 4] = [
 
 /// The input of RK4 stage `stage` (0-3): interpolated linearly between the interval's ends, or
 /// the end's sample held over the interval if it is the mean over the interval.
-pub(super) fn stage_input(u0: f64, u1: f64, stage: usize, sampled: Sampled) -> f64 {
+pub(crate) fn stage_input(u0: f64, u1: f64, stage: usize, sampled: Sampled) -> f64 {
     match (sampled, stage) {
         (Sampled::MeanBefore, _) | (Sampled::Instant, 3) => u1,
         (Sampled::Instant, 0) => u0,
