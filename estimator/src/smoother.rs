@@ -73,8 +73,8 @@ use telemark_models::{Model, Point};
 
 pub use estimate::Estimate;
 pub use problem::{Measurements, Noise, NoiseDirections, Problem};
-pub(crate) use rk4::stage_input;
 use problem::{noise_classes, validate};
+pub(crate) use rk4::stage_input;
 use rk4::{Interval, Rk4};
 
 /// The largest number of model outputs supported (observation masks are `u64` bit sets).

@@ -400,6 +400,18 @@ fn a_second_model_gets_its_setup_by_names() {
     }
 }
 
+/// `recording` prepared for `model` as a recording without a hill: level, no jump, the rests of
+/// `case`'s static windows.
+fn without_a_hill(model: &dyn Model, recording: &Recording, case: &Case) -> (Phases, Setup) {
+    let phases = Phases::without_jump(case.phases.static_windows.clone());
+    let level = HillGeometry {
+        gamma: 0.0,
+        alpha: 0.0,
+    };
+    let setup = prepare(model, recording, &phases, &level, &[], &Settings::default()).unwrap();
+    (phases, setup)
+}
+
 /// A definition's pseudo reading (`imu_9d_nav`'s position, read as 0 once a second with σ 0.5 m)
 /// is set at the first sample of each second from the recording's start, with its declared σ
 /// and no noise parameter; a held repeat of the accelerometer, the model's input and at rest its
@@ -411,20 +423,7 @@ fn a_pseudo_reading_and_a_held_sample_are_measured_as_the_definition_says() {
     let n = case.recording.len();
     let held: Vec<bool> = (0..n).map(|k| k % 3 == 1).collect();
     let recording = case.recording.clone().with_held("acc_x", held.clone());
-    let phases = Phases::without_jump(case.phases.static_windows.clone());
-    let level = HillGeometry {
-        gamma: 0.0,
-        alpha: 0.0,
-    };
-    let setup = prepare(
-        model,
-        &recording,
-        &phases,
-        &level,
-        &[],
-        &Settings::default(),
-    )
-    .unwrap();
+    let (phases, setup) = without_a_hill(model, &recording, &case);
     let out = |name: &str| model.outputs().iter().position(|o| o.name == name).unwrap();
     let (pos_n, acc_x) = (out("pos_n"), out("acc_x"));
     let t0 = setup.time[0];
@@ -775,20 +774,7 @@ fn analytic_sensitivities_of_a_model_with_held_inputs_equal_central_differences(
     let held = |u: &telemark_models::Variable| u.sampled == telemark_models::Sampled::MeanBefore;
     assert!(model.inputs().iter().all(held));
     let case = Case::light(Side::Left, 5);
-    let phases = Phases::without_jump(case.phases.static_windows.clone());
-    let level = HillGeometry {
-        gamma: 0.0,
-        alpha: 0.0,
-    };
-    let setup = prepare(
-        model,
-        &case.recording,
-        &phases,
-        &level,
-        &[],
-        &Settings::default(),
-    )
-    .unwrap();
+    let (_, setup) = without_a_hill(model, &case.recording, &case);
     let sensor_errors = model.nx() + model.np();
     let theta = setup.theta0[..sensor_errors]
         .iter()

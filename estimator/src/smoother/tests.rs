@@ -654,34 +654,38 @@ fn smoother_rk4_jacobians_match_finite_differences() {
     assert!(first_order);
 }
 
-/// 3. RK4 with linearly interpolated inputs is fourth-order accurate.
-#[test]
-fn smoother_rk4_interpolated_inputs_fourth_order() {
-    let model = W(Rotor(Sampled::Instant));
+/// The rotor turned for 2 s by a ramp of rate `a + b t` (bias 0.2), its samples `sample(t, h)` at
+/// steps of `h`, read as `sampled`: the distance of its end from the exact unit vector.
+fn ramp_rotor_error(sampled: Sampled, steps: usize, sample: impl Fn(f64, f64) -> f64) -> f64 {
+    let model = W(Rotor(sampled));
     let (a, b, bias, psi0) = (1.0, 3.0, 0.2, 0.3);
     let t_end = 2.0;
     let psi = |t: f64| psi0 + (a - bias) * t + 0.5 * b * t * t;
-    let error = |steps: usize| -> f64 {
-        let h = t_end / steps as f64;
-        let mut rk = Rk4::new(&model);
-        let mut x = vec![psi0.cos(), psi0.sin()];
-        for k in 0..steps {
-            let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-            let iv = Interval {
-                x: &x,
-                u0: &[a + b * t0],
-                u1: &[a + b * t1],
-                w: None,
-                p: &[bias],
-                c: &[],
-                h,
-            };
-            rk.step(&model, &iv).unwrap();
-            x.copy_from_slice(rk.x_next());
-        }
-        let exact = [psi(t_end).cos(), psi(t_end).sin()];
-        ((x[0] - exact[0]).powi(2) + (x[1] - exact[1]).powi(2)).sqrt()
-    };
+    let h = t_end / steps as f64;
+    let mut rk = Rk4::new(&model);
+    let mut x = vec![psi0.cos(), psi0.sin()];
+    for k in 0..steps {
+        let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+        let iv = Interval {
+            x: &x,
+            u0: &[sample(t0, h)],
+            u1: &[sample(t1, h)],
+            w: None,
+            p: &[bias],
+            c: &[],
+            h,
+        };
+        rk.step(&model, &iv).unwrap();
+        x.copy_from_slice(rk.x_next());
+    }
+    let exact = [psi(t_end).cos(), psi(t_end).sin()];
+    ((x[0] - exact[0]).powi(2) + (x[1] - exact[1]).powi(2)).sqrt()
+}
+
+/// 3. RK4 with linearly interpolated inputs is fourth-order accurate.
+#[test]
+fn smoother_rk4_interpolated_inputs_fourth_order() {
+    let error = |steps| ramp_rotor_error(Sampled::Instant, steps, |t, _| 1.0 + 3.0 * t);
     let (e1, e2, e3) = (error(40), error(80), error(160));
     assert!(e1 > 1e-9, "error {e1} too small to measure the order");
     for (coarse, fine) in [(e1, e2), (e2, e3)] {
@@ -699,32 +703,8 @@ fn smoother_rk4_interpolated_inputs_fourth_order() {
 /// when the step does).
 #[test]
 fn smoother_rk4_holds_an_input_sampled_as_the_mean_before() {
-    let (a, b, bias, psi0) = (1.0, 3.0, 0.2, 0.3);
-    let t_end = 2.0;
-    let psi = |t: f64| psi0 + (a - bias) * t + 0.5 * b * t * t;
-    let error = |sampled: Sampled, steps: usize| -> f64 {
-        let model = W(Rotor(sampled));
-        let h = t_end / steps as f64;
-        let mean_before = |t: f64| a + b * (t - 0.5 * h);
-        let mut rk = Rk4::new(&model);
-        let mut x = vec![psi0.cos(), psi0.sin()];
-        for k in 0..steps {
-            let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-            let iv = Interval {
-                x: &x,
-                u0: &[mean_before(t0)],
-                u1: &[mean_before(t1)],
-                w: None,
-                p: &[bias],
-                c: &[],
-                h,
-            };
-            rk.step(&model, &iv).unwrap();
-            x.copy_from_slice(rk.x_next());
-        }
-        let exact = [psi(t_end).cos(), psi(t_end).sin()];
-        ((x[0] - exact[0]).powi(2) + (x[1] - exact[1]).powi(2)).sqrt()
-    };
+    let mean_before = |t: f64, h: f64| 1.0 + 3.0 * (t - 0.5 * h);
+    let error = |sampled, steps| ramp_rotor_error(sampled, steps, mean_before);
     let (held, held_fine) = (
         error(Sampled::MeanBefore, 40),
         error(Sampled::MeanBefore, 80),
