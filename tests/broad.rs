@@ -124,17 +124,16 @@ fn the_magnet_trial_navigated_is_within_the_bars_on_its_total_and_its_sigma() {
         &["--model", "imu_9d_nav"],
     );
     let rmse = |m: &str| score[m]["rmse_deg"].as_f64().expect("a number");
-    // Measured 1.22° / 0.77° / 0.95° (README; 1.28° / 0.84° / 0.96° without the accelerometer's
-    // biases, 1.77° / 1.15° / 1.34° with the gyro's and the accelerometer's samples read as
-    // instants too), against VQF's 1.81° / 1.60° / 0.85°: the total against the bar, 0.8×
-    // VQF's, the inclination against a regression bar.
+    // Measured 1.28° / 0.84° / 0.96° (README; 1.77° / 1.15° / 1.34° with the gyro's and the
+    // accelerometer's samples read as instants), against VQF's 1.81° / 1.60° / 0.85°: the total
+    // against the bar, 0.8× VQF's, the inclination against a regression bar.
     assert!(rmse("total") <= 0.8 * 1.81, "total {}", rmse("total"));
     assert!(
         rmse("inclination") < 1.2,
         "inclination {}",
         rmse("inclination")
     );
-    // RMS(error/σ) measured 1.50, the bar [0.5, 2].
+    // RMS(error/σ) measured 1.58, the bar [0.5, 2].
     let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
     assert!(
         (0.5..=2.0).contains(&normalised),

@@ -130,9 +130,6 @@ struct Variant {
     /// `imu_9d_nav` reads its input, instead of the value at its time, as `imu_9d` reads its
     /// output.
     acc_mean_before: bool,
-    /// The accelerometer's biases, m/s² (`imu_9d` describes a calibrated one, `imu_9d_nav`
-    /// estimates them).
-    acc_bias: [f64; 3],
 }
 
 /// The whole recording (rest, motion, rest) of a sensor with BROAD's noise.
@@ -142,7 +139,6 @@ const PLAIN: Variant = Variant {
     first_rest_field: [0.0; 3],
     sway: 0.0,
     acc_mean_before: false,
-    acc_bias: [0.0; 3],
 };
 
 /// The sensor's position in NED, m: in motion three incommensurate sines of amplitude `sway`
@@ -191,7 +187,6 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
         first_rest_field,
         sway,
         acc_mean_before,
-        acc_bias,
     } = variant;
     let n = ((2.0 * REST_S + MOTION_S) * RATE_HZ) as usize;
     let h = 1.0 / RATE_HZ;
@@ -259,8 +254,7 @@ fn write_recording(path: &Path, amplitude: [f64; 3], variant: Variant) {
         } else {
             specific_force_at(t, q)
         };
-        let acc: [f64; 3] =
-            std::array::from_fn(|i| specific_force[i] + acc_bias[i] + acc_noise.sample(&mut rng));
+        let acc = specific_force.map(|a| a + acc_noise.sample(&mut rng));
         let b = to_sensor(fine[(k * SUBSTEPS).saturating_sub(delay_steps)], field_ned);
         let soft = [
             b[0] + cxy * b[1] + cxz * b[2],
@@ -364,12 +358,6 @@ fn check_estimate(
     truths.push(("field_dip", DIP_DEG));
     if model == "imu_9d_nav" {
         truths.push(("gravity", GRAVITY));
-        for (name, bias) in ["acc_bias_x", "acc_bias_y", "acc_bias_z"]
-            .iter()
-            .zip(variant.acc_bias)
-        {
-            truths.push((name, bias));
-        }
     }
     for &(name, truth) in &truths {
         let e = entry(name);
@@ -425,10 +413,9 @@ fn a_tumbling_sensor_gives_its_true_errors_and_attitude_within_their_sigma() {
 }
 
 /// A sensor that sways by 0.3 m as it turns (1 m/s² of its own acceleration, 6° of tilt if read
-/// as gravity): `imu_9d_nav` integrates the accelerometer and finds the errors, gravity, the
-/// accelerometer's biases and the attitude within their σ, its inclination well below `imu_9d`'s,
-/// which takes the sway for noise. Each model gets the accelerometer it describes (the same motion
-/// and noise; `imu_9d`'s calibrated).
+/// as gravity): `imu_9d_nav` integrates the accelerometer and finds the errors, gravity and the
+/// attitude within their σ, its inclination well below `imu_9d`'s, which takes the sway for
+/// noise. Each model gets the accelerometer it describes (the same motion and noise).
 #[test]
 fn a_swaying_sensor_navigated_gives_its_true_errors_and_a_better_inclination() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -440,7 +427,6 @@ fn a_swaying_sensor_navigated_gives_its_true_errors_and_a_better_inclination() {
     write_recording(&recording, [1.6, 1.3, 1.9], variant);
     let variant = Variant {
         acc_mean_before: true,
-        acc_bias: [0.04, -0.06, 0.03],
         ..variant
     };
     write_recording(&averaged, [1.6, 1.3, 1.9], variant);
