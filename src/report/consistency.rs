@@ -308,7 +308,7 @@ fn note_lines(c: &Consistency) -> Vec<&'static str> {
     lines
 }
 
-/// The note under the chart, its lines from the bottom up.
+/// The note under the chart, its lines in order down to the panel's bottom edge.
 fn draw_note(area: &Area, lines: &[&str]) -> DrawResult {
     let (_, h) = area.dim_in_pixel();
     let style = (FONT, LABEL_PT)
