@@ -46,6 +46,16 @@ fn estimate_and_score(
     (out, score)
 }
 
+/// The bar on the reported σ: over the movement samples, RMS(total error / total σ)
+/// within [0.5, 2].
+fn assert_sigma_honest(score: &serde_json::Value) {
+    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
+    assert!(
+        (0.5..=2.0).contains(&normalised),
+        "RMS(error/σ) {normalised}"
+    );
+}
+
 #[test]
 fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -80,11 +90,7 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     // The σ corrected for the readings' correlated errors: RMS(error / σ) measured 1.16 on the
     // total (1.63 with κ from the innovations alone, 12.9 with the σ of white noise before the
     // couplings), the bar [0.5, 2].
-    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
-    assert!(
-        (0.5..=2.0).contains(&normalised),
-        "RMS(error/σ) {normalised}"
-    );
+    assert_sigma_honest(&score);
     // The clocks' diagnostic: the estimate agrees best with the truth 0.75 samples (2.6 ms)
     // earlier, 0.61° total there (README), as VQF's does (0.5-1 samples); 1.25 samples when the
     // gyro's samples were read as instants, half a sample later. A lag beyond that would mean the
@@ -105,11 +111,7 @@ fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
     // samples were read as the mean before them).
     let total = score["total"]["rmse_deg"].as_f64().expect("a number");
     assert!(total <= 0.8 * 5.24, "total {total}");
-    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
-    assert!(
-        (0.5..=2.0).contains(&normalised),
-        "RMS(error/σ) {normalised}"
-    );
+    assert_sigma_honest(&score);
 }
 
 /// Trial 29, where a magnet disturbs the field: `imu_9d`'s heading error there is its tilt's
@@ -134,11 +136,7 @@ fn the_magnet_trial_navigated_is_within_the_bars_on_its_total_and_its_sigma() {
         rmse("inclination")
     );
     // RMS(error/σ) measured 1.58, the bar [0.5, 2].
-    let normalised = score["total"]["rms_normalised"].as_f64().expect("a number");
-    assert!(
-        (0.5..=2.0).contains(&normalised),
-        "RMS(error/σ) {normalised}"
-    );
+    assert_sigma_honest(&score);
     let params: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("params"))
             .expect("json");
