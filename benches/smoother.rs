@@ -93,15 +93,15 @@ fn function_ops<M: Model>(model: &M, name: &str) -> f64 {
 /// `sin` or `cos` as 20).
 fn pass_flops<M: Model>(model: &M, m: f64) -> f64 {
     let ops = |name: &str| function_ops(model, name);
-    let (nx, nu, np) = (model.nx() as f64, model.nu() as f64, model.np() as f64);
-    let nz = nx + nu + np;
-    // RK4 with its Jacobian [Φ Γ ∂x/∂p]: per stage the model (f and its Jacobians), the stage
-    // point and its derivative, dk = A ds + [0 B C], and the weighted sums; then x and the
-    // Jacobian from the sums.
+    let (nx, nu) = (model.nx() as f64, model.nu() as f64);
+    let nz = nx + nu;
+    // RK4 with its Jacobian [Φ Γ]: per stage the model (f and its Jacobians), the stage point
+    // and its derivative, dk = A ds + [0 B], and the weighted sums; then x and the Jacobian from
+    // the sums.
     let stage = ops("dynamics")
         + 2.0 * nx * (1.0 + nz)
         + 2.0 * nx * nx * nz
-        + nx * (nu + np)
+        + nx * nu
         + 2.0 * nx * (1.0 + nz);
     let rk4 = 4.0 * stage + 2.0 * nx * (1.0 + nz);
     // P⁻ = Φ P Φᵀ + Γ Q Γᵀ, symmetrised, and its Cholesky factor for the backward pass.
@@ -154,18 +154,19 @@ fn tangent_flops<M: Model>(model: &M, m: f64, nt: f64) -> f64 {
         + 2.0 * nx * nx * nx * nt
         + 4.0 * nx * nx * nx * nt
         + 3.0 * nx * nx * nt;
-    // RK4 stages: the model with its first and second derivatives, δk, δA, δB, their
-    // projections and the previous stage's term, the weighted sum.
+    // RK4 stages: the model with its first and second derivatives, δk and its weighted sum for
+    // Dx⁻, δA, δB, their projections and the previous stage's term, the weighted sum.
     let stage = ops("dynamics_second")
         + 2.0 * nx * nx * nt
+        + 2.0 * nx * nt
         + 2.0 * nx * nx * nx * nt
         + 2.0 * nx * nu * nx * nt
         + 2.0 * nx * (nc * nx + nc * nu) * nt
         + 2.0 * nx * nx * nc * nt * 0.75
         + 2.0 * nx * nc * nt
         + nx * (nx + nu) * np;
-    // Prediction: Dx⁻, the congruence Φ DP⁺ Φᵀ, B + Bᵀ.
-    let predict = 2.0 * nx * nx * nt + 4.0 * nx * nx * nx * nt + 3.0 * nx * nx * nt;
+    // Prediction: Dx⁻ from the stages' sum, the congruence Φ DP⁺ Φᵀ, B + Bᵀ.
+    let predict = 2.0 * nx * nt + 4.0 * nx * nx * nx * nt + 3.0 * nx * nx * nt;
     update + 4.0 * stage + predict
 }
 

@@ -24,6 +24,8 @@
 //! [Φ_k Γ_k ∂x_{k+1}/∂p] = [I 0 0] + h/6 (dk_1 + 2 dk_2 + 2 dk_3 + dk_4),
 //! ```
 //!
+//! (the passes keep only `Φ_k` and `Γ_k`; the sensitivity pass carries `∂x_{k+1}/∂p` along its
+//! own stages),
 //! and `Q_k = Γ_k diag(σ_u² + q_k) Γ_kᵀ`, `q_k` an extra variance where an input was not measured
 //! ([`Noise::input_extra_var`]). Every model evaluation is checked for non-finite values,
 //! which yield [`SmootherError::NonFinite`] naming the sample, never a silently regularised
@@ -262,8 +264,8 @@ fn forward<M: Model + ?Sized>(
     rk4: &mut Rk4,
     ws: &mut Scratch,
 ) -> Result<(), SmootherError> {
-    let (nx, nu, np, ny) = (est.nx, est.nu, est.np, est.ny);
-    let (nxx, nz) = (nx * nx, nx + nu + np);
+    let (nx, nu, ny) = (est.nx, est.nu, est.ny);
+    let nxx = nx * nx;
     let n = est.n;
     est.x_pred[..nx].copy_from_slice(pr.x0);
     {
@@ -395,12 +397,10 @@ fn forward<M: Model + ?Sized>(
         let jac = rk4.jacobian();
         let phi = &mut est.phi[k * nxx..(k + 1) * nxx];
         let gamma = &mut est.gamma[k * nx * nu..(k + 1) * nx * nu];
-        let dxdp = &mut est.dxdp[k * nx * np..(k + 1) * nx * np];
         for i in 0..nx {
-            let row = &jac[i * nz..(i + 1) * nz];
+            let row = &jac[i * (nx + nu)..(i + 1) * (nx + nu)];
             phi[i * nx..(i + 1) * nx].copy_from_slice(&row[..nx]);
-            gamma[i * nu..(i + 1) * nu].copy_from_slice(&row[nx..nx + nu]);
-            dxdp[i * np..(i + 1) * np].copy_from_slice(&row[nx + nu..]);
+            gamma[i * nu..(i + 1) * nu].copy_from_slice(&row[nx..]);
         }
         // P_{k+1|k} = Φ P Φᵀ + Γ diag(σ_u²) Γᵀ
         let pf = &est.p_filt[k * nxx..(k + 1) * nxx];

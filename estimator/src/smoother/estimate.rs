@@ -10,7 +10,7 @@ use super::linalg;
 /// index (see [`Estimate::observed`]); each accessor returns exactly the `m_k`-sized block, and
 /// they are stored packed (a model of many outputs measures few of them at most samples: ten
 /// states and twelve outputs would otherwise take a fifth of the memory for unused slots).
-/// Interval quantities (`Φ_k`, `Γ_k`, `∂x_{k+1}/∂p`, `K^s_k`) exist for `k < N - 1`.
+/// Interval quantities (`Φ_k`, `Γ_k`, `K^s_k`) exist for `k < N - 1`.
 #[derive(Debug, Clone, Default)]
 pub struct Estimate {
     pub(super) n: usize,
@@ -33,7 +33,6 @@ pub struct Estimate {
     pub(super) p_smooth: Vec<f64>,
     pub(super) phi: Vec<f64>,
     pub(super) gamma: Vec<f64>,
-    pub(super) dxdp: Vec<f64>,
     pub(super) smoother_gain: Vec<f64>,
     pub(super) innovation: Vec<f64>,
     pub(super) innovation_cov: Vec<f64>,
@@ -137,11 +136,6 @@ impl Estimate {
         block(&self.gamma, k, self.nx * self.nu)
     }
 
-    /// `∂x_{k+1}/∂p` of the discrete map at `x_{k|k}`, `nx × np`, `k < N - 1`.
-    pub fn dxdp(&self, k: usize) -> &[f64] {
-        block(&self.dxdp, k, self.nx * self.np)
-    }
-
     /// RTS gain `K^s_k = P_{k|k} Φ_kᵀ P_{k+1|k}⁻¹`, `nx × nx`, `k < N - 1`.
     pub fn smoother_gain(&self, k: usize) -> &[f64] {
         self.check_smoothed();
@@ -230,7 +224,6 @@ impl Estimate {
             (&mut self.p_smooth, n * nx * nx),
             (&mut self.phi, ni * nx * nx),
             (&mut self.gamma, ni * nx * nu),
-            (&mut self.dxdp, ni * nx * np),
             (&mut self.smoother_gain, ni * nx * nx),
             (&mut self.innovation, rows),
             (&mut self.innovation_cov, squares),

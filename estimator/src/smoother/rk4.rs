@@ -21,13 +21,14 @@ pub(crate) struct Interval<'a> {
 
 /// RK4 discrete map with exact Jacobians and its scratch buffers.
 ///
-/// After [`Rk4::step`], [`Rk4::x_next`] is `x_{k+1}` and [`Rk4::jacobian`] is the `nx × (nx + nu +
-/// np)` row-major matrix `[Φ_k Γ_k ∂x_{k+1}/∂p]`.
+/// After [`Rk4::step`], [`Rk4::x_next`] is `x_{k+1}` and [`Rk4::jacobian`] is the `nx × (nx + nu)`
+/// row-major matrix `[Φ_k Γ_k]`. The smoother's covariances need no more; the sensitivity pass
+/// carries `∂x_{k+1}/∂p` along its own stages. (Computed here too, the `np` columns were two
+/// thirds of the Jacobian's work for `imu_9d`: 17 parameters, 4 states, 3 inputs.)
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Rk4 {
     nx: usize,
     nu: usize,
-    np: usize,
     xs: Vec<f64>,
     us: Vec<f64>,
     f: Vec<f64>,
@@ -62,7 +63,7 @@ pub(crate) fn stage_input(u0: f64, u1: f64, stage: usize, sampled: Sampled) -> f
 }
 
 impl Rk4 {
-    #[allow(dead_code, reason = "used by the tests and the sensitivity pass")]
+    #[cfg(test)]
     pub(crate) fn new<M: Model + ?Sized>(model: &M) -> Self {
         let mut r = Self::default();
         r.resize(model);
@@ -71,8 +72,8 @@ impl Rk4 {
 
     pub(super) fn resize<M: Model + ?Sized>(&mut self, model: &M) {
         let (nx, nu, np) = (model.nx(), model.nu(), model.np());
-        let nz = nx + nu + np;
-        (self.nx, self.nu, self.np) = (nx, nu, np);
+        let nz = nx + nu;
+        (self.nx, self.nu) = (nx, nu);
         for (v, len) in [
             (&mut self.xs, nx),
             (&mut self.us, nu),
@@ -98,15 +99,15 @@ impl Rk4 {
         &self.x_next
     }
 
-    /// `[Φ Γ ∂x_{k+1}/∂p]`, `nx × (nx + nu + np)` row-major.
+    /// `[Φ Γ]`, `nx × (nx + nu)` row-major.
     pub(crate) fn jacobian(&self) -> &[f64] {
         &self.jac
     }
 
-    /// Sets the stage state `xs = x + a · kprev` and its derivative `ds = [I 0 0] + a · dkprev`
+    /// Sets the stage state `xs = x + a · kprev` and its derivative `ds = [I 0] + a · dkprev`
     /// (the first stage, `first`, ignores `kprev` and `dkprev`).
     fn stage_point(&mut self, x: &[f64], a: f64, first: bool) {
-        let nz = self.nx + self.nu + self.np;
+        let nz = self.nx + self.nu;
         self.ds.fill(0.0);
         if first {
             self.xs.copy_from_slice(x);
@@ -130,8 +131,8 @@ impl Rk4 {
         model: &M,
         iv: &Interval,
     ) -> Result<(), &'static str> {
-        let (nx, nu, np) = (self.nx, self.nu, self.np);
-        let nz = nx + nu + np;
+        let (nx, nu) = (self.nx, self.nu);
+        let nz = nx + nu;
         let h = iv.h;
         const OFFSET: [f64; 4] = [0.0, 0.5, 0.5, 1.0];
         const WEIGHT: [f64; 4] = [1.0, 2.0, 2.0, 1.0];
@@ -159,22 +160,15 @@ impl Rk4 {
                     dfdp: &mut self.dfdp,
                 },
             );
-            if !(all_finite(&self.f)
-                && all_finite(&self.dfdx)
-                && all_finite(&self.dfdu)
-                && all_finite(&self.dfdp))
-            {
+            if !(all_finite(&self.f) && all_finite(&self.dfdx) && all_finite(&self.dfdu)) {
                 return Err(STAGE_ERRORS[stage]);
             }
-            // dk = A · ds + [0 B C]
+            // dk = A · ds + [0 B]
             linalg::mul(&self.dfdx, &self.ds, &mut self.dk, nx, nx, nz);
             for i in 0..nx {
                 let row = &mut self.dk[i * nz..(i + 1) * nz];
                 for j in 0..nu {
                     row[nx + j] += self.dfdu[i * nu + j];
-                }
-                for j in 0..np {
-                    row[nx + nu + j] += self.dfdp[i * np + j];
                 }
             }
             let wgt = WEIGHT[stage];

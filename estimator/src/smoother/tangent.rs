@@ -25,11 +25,13 @@
 //! δxs_i = Dx⁺ + c_i δk_{i−1}          δk_i = A_i δxs_i + C_i E_p
 //! δA_i = T^xx_i δxs_i + T^xp_i E_p      δB_i = T^ux_i δxs_i + T^up_i E_p
 //! δdk_i = δA_i D_i + c_i A_i δdk_{i−1} + [0 δB_i]       [DΦ DΓ] = h/6 Σ w_i δdk_i
-//! Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
+//! Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p = Dx⁺ + h/6 Σ w_i δk_i
 //! DP_{k+1} = B + Bᵀ + Φ DP⁺ Φᵀ,  B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ
 //! ```
 //! The stages carry `δdk_i M` rather than `δdk_i`, with `M = [P⁺ Φᵀ; Q_u Γᵀ]` (and `[P⁺; 0]`
-//! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products. `Q_u` is
+//! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products. `Dx_{k+1}`
+//! is summed from the stages' `δk_i`, so the base run need not store `∂x_{k+1}/∂p` (`N nx np`
+//! numbers, 85 MB for a BROAD trial with `imu_9d_nav`). `Q_u` is
 //! the interval's whole input variance, `σ_u² + q_k` with the extra variance `q_k` of an input
 //! that was not measured ([`Noise::input_extra_var`]); `q_k` does not depend on θ, so the
 //! noise parameters' own term `Γ DQ_u Γᵀ` is `Γ diag(2σ_u²) Γᵀ` along their direction, as
@@ -144,6 +146,8 @@ pub(crate) struct Tangent {
     dxs: Vec<f64>,
     dkv: Vec<f64>,
     dkv_prev: Vec<f64>,
+    /// `Dx_{k+1} = Dx⁺ + h/6 Σ w_i δk_i`, summed over the stages.
+    dx_next: Vec<f64>,
     dfx: Vec<f64>,
     dfu: Vec<f64>,
     ddk: Vec<f64>,
@@ -313,6 +317,7 @@ impl Tangent {
             (&mut self.dxs, nx * nt),
             (&mut self.dkv, nx * nt),
             (&mut self.dkv_prev, nx * nt),
+            (&mut self.dx_next, nx * nt),
             (&mut self.dfx, nx * nx * nt),
             (&mut self.dfu, nx * nu * nt),
             (&mut self.ddk, nx * 2 * nx * nt),

@@ -570,8 +570,8 @@ fn smoother_rts_equals_batch_least_squares_on_linear_model() {
 #[test]
 fn smoother_rk4_jacobians_match_finite_differences() {
     let model = W(Heading);
-    let (nx, nu, np) = (2, 2, 2);
-    let nz = nx + nu + np;
+    let (nx, nu) = (2, 2);
+    let nz = nx + nu;
     let x = [0.7, -0.4];
     let u0 = [1.2, 0.5];
     let u1 = [0.4, -0.8];
@@ -580,13 +580,13 @@ fn smoother_rk4_jacobians_match_finite_differences() {
     let h = 0.2;
     let zero_w = [0.0; 2];
     let mut rk = Rk4::new(&model);
-    let mut map = |x: &[f64], w: &[f64], p: &[f64]| -> Vec<f64> {
+    let mut map = |x: &[f64], w: &[f64]| -> Vec<f64> {
         let iv = Interval {
             x,
             u0: &u0,
             u1: &u1,
             w: Some(w),
-            p,
+            p: &p,
             c: &c,
             h,
         };
@@ -598,19 +598,15 @@ fn smoother_rk4_jacobians_match_finite_differences() {
     for j in 0..nz {
         let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
         let (mut wp, mut wm) = (zero_w.to_vec(), zero_w.to_vec());
-        let (mut pp, mut pm) = (p.to_vec(), p.to_vec());
         if j < nx {
             xp[j] += eps;
             xm[j] -= eps;
-        } else if j < nx + nu {
+        } else {
             wp[j - nx] += eps;
             wm[j - nx] -= eps;
-        } else {
-            pp[j - nx - nu] += eps;
-            pm[j - nx - nu] -= eps;
         }
-        let fp = map(&xp, &wp, &pp);
-        let fm = map(&xm, &wm, &pm);
+        let fp = map(&xp, &wp);
+        let fm = map(&xm, &wm);
         for i in 0..nx {
             fd[i * nz + j] = (fp[i] - fm[i]) / (2.0 * eps);
         }
@@ -626,7 +622,7 @@ fn smoother_rk4_jacobians_match_finite_differences() {
     };
     rk.step(&model, &iv).unwrap();
     let jac = rk.jacobian();
-    for (name, cols) in [("Φ", 0..nx), ("Γ", nx..nx + nu), ("∂x/∂p", nx + nu..nz)] {
+    for (name, cols) in [("Φ", 0..nx), ("Γ", nx..nz)] {
         let scale = (0..nx)
             .flat_map(|i| cols.clone().map(move |j| i * nz + j))
             .fold(0.0f64, |a, ij| a.max(jac[ij].abs()));
@@ -933,7 +929,7 @@ fn smoother_stores_consistent_per_sample_quantities() {
     let (nx, nu, np, ny) = est.dims();
     assert_eq!((nx, nu, np, ny, est.len()), (2, 2, 2, 3, n));
     let mut rk = Rk4::new(&model);
-    let nz = nx + nu + np;
+    let nz = nx + nu;
     let mut g = [0.0; 3];
     for k in 0..n {
         let m = est.observed(k).count_ones() as usize;
@@ -974,10 +970,6 @@ fn smoother_stores_consistent_per_sample_quantities() {
                 assert_eq!(
                     &jac[i * nz + nx..i * nz + nx + nu],
                     &est.gamma(k)[i * nu..(i + 1) * nu]
-                );
-                assert_eq!(
-                    &jac[i * nz + nx + nu..(i + 1) * nz],
-                    &est.dxdp(k)[i * np..(i + 1) * np]
                 );
             }
             // P_{k+1|k} = Φ P Φᵀ + Γ Σ_u Γᵀ

@@ -63,6 +63,7 @@ impl Tangent {
         let cols = self.cols;
         let nq = nx + nu;
         self.dj.fill(0.0);
+        self.dx_next.fill(0.0);
         let inputs = model.inputs();
         for stage in 0..4 {
             let c = OFFSET[stage] * h;
@@ -115,6 +116,10 @@ impl Tangent {
             // δk = A δxs + C E_p
             mul(&self.fx, &self.dxs, &mut self.dkv, nx, nx, nt);
             add_parameter_columns(&mut self.dkv, &self.fp, &cols);
+            let wgt = WEIGHT[stage];
+            for (s, d) in self.dx_next.iter_mut().zip(&self.dkv) {
+                *s += wgt * d;
+            }
             // δA = T^xx δxs + T^xp E_p, δB = T^ux δxs + T^up E_p
             mul(&self.txx, &self.dxs, &mut self.dfx, nx * nx, nx, nt);
             mul(&self.tux, &self.dxs, &mut self.dfu, nx * nu, nx, nt);
@@ -156,7 +161,6 @@ impl Tangent {
                     c,
                 );
             }
-            let wgt = WEIGHT[stage];
             for (s, d) in self.dj.iter_mut().zip(&self.ddk).take(nx * self.nc * nt) {
                 *s += wgt * d;
             }
@@ -177,8 +181,11 @@ impl Tangent {
         for v in dj.iter_mut() {
             *v *= h6;
         }
+        for (s, x) in self.dx_next.iter_mut().zip(&self.dxf) {
+            *s = x + h6 * *s;
+        }
         // A non-finite model value or second derivative anywhere in the stages ends up here.
-        if all_finite(dj) && all_finite(&self.dkv_prev) {
+        if all_finite(dj) && all_finite(&self.dx_next) {
             Ok(())
         } else {
             Err("model second derivatives at an RK4 stage, or their sensitivities")
@@ -197,10 +204,8 @@ impl Tangent {
         let (nx, nu, np, nt) = (self.nx, self.nu, self.np, self.nt);
         let cols = self.cols;
         let phi = est.phi(k);
-        let dxdp = est.dxdp(k);
-        // Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p
-        mul(phi, &self.dxf, &mut self.dxp, nx, nx, nt);
-        add_parameter_columns(&mut self.dxp, dxdp, &cols);
+        // Dx_{k+1} = Φ Dx⁺ + ∂x_{k+1}/∂p E_p, summed in the stages.
+        std::mem::swap(&mut self.dxp, &mut self.dx_next);
         // B = DΦ P⁺ Φᵀ + DΓ Q_u Γᵀ: the first nx columns of [DΦ DΓ] M.
         let nc = self.nc;
         for i in 0..nx {
