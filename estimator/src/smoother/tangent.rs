@@ -31,7 +31,7 @@
 //! The stages carry `δdk_i M` rather than `δdk_i`, with `M = [P⁺ Φᵀ; Q_u Γᵀ]` (and `[P⁺; 0]`
 //! for the RTS pass), since `B` and `DK^s` need `[DΦ DΓ]` only through these products. `Dx_{k+1}`
 //! is summed from the stages' `δk_i`, so the base run need not store `∂x_{k+1}/∂p` (`N nx np`
-//! numbers, 85 MB for a BROAD trial with `imu_9d_nav`). `Q_u` is
+//! numbers, 77 MB for a BROAD trial with `imu_9d_nav`). `Q_u` is
 //! the interval's whole input variance, `σ_u² + q_k` with the extra variance `q_k` of an input
 //! that was not measured ([`Noise::input_extra_var`]); `q_k` does not depend on θ, so the
 //! noise parameters' own term `Γ DQ_u Γᵀ` is `Γ diag(2σ_u²) Γᵀ` along their direction, as
