@@ -49,7 +49,8 @@ impl Tangent {
 
     /// `[DΦ DΓ] M` of the interval from `x` (the filtered state) along `(Dx⁺, E_p)`, into `dj`
     /// (see [`Self::project`]), through the stages: `δdk_i M = δA_i (D_i M) + c_i A_i (δdk_{i−1}
-    /// M) + δB_i M_u`.
+    /// M) + δB_i M_u`; and `Dx_{k+1} = Dx⁺ + h/6 Σ w_i δk_i` into `dx_next`, which
+    /// [`Self::predict`] takes over.
     pub(super) fn stage_tangents<M: Model + ?Sized>(
         &mut self,
         model: &M,
@@ -192,7 +193,8 @@ impl Tangent {
         }
     }
 
-    /// Prediction from `k` to `k + 1`: `Dx_{k+1}`, `DP_{k+1}` (and `DK^s_k` when stored).
+    /// Prediction from `k` to `k + 1` after [`Self::stage_tangents`] of the same interval:
+    /// `Dx_{k+1}` (its stages' sum), `DP_{k+1}` (and `DK^s_k` when stored).
     pub(super) fn predict(
         &mut self,
         est: &Estimate,
