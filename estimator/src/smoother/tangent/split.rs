@@ -13,7 +13,7 @@ use crate::smoother::{Estimate, Problem, SmootherError};
 /// split; a BROAD trial with `imu_9d` (32 directions) 1.3× faster.
 pub(crate) const SPLIT_MIN_DIRECTIONS: usize = 24;
 /// Visits sent from a half to the merging thread at a time.
-const CHUNK: usize = 256;
+const CHUNK: usize = 64;
 
 /// Which [`TangentVisitor`] method a visit is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
