@@ -63,7 +63,7 @@ use std::f64::consts::PI;
 use telemark_models::Model;
 
 use crate::lm::{self, Bounds, CramerRao, CramerRaoError, CramerRaoSettings, IterationRecord};
-use crate::smoother::{Measurements, SmootherError};
+use crate::smoother::{Measurements, SmootherError, linalg};
 
 pub use bridge::{BridgedRun, Prediction, UnknownKind};
 pub use consistency::{
@@ -346,9 +346,9 @@ pub struct MlEstimate {
     pub state_std: Vec<f64>,
     /// Achievable σ: `sqrt(diag(P^s_k + J_k Cov(θ) J_kᵀ))`, `J_k = ∂x^s_k/∂θ`, `N × nx`.
     pub achievable_std: Vec<f64>,
-    /// The achievable covariance itself, `N × nx × nx` (row-major per sample): the σ of a
-    /// quantity derived from several states, such as a quaternion's rotation angle.
-    pub achievable_cov: Vec<f64>,
+    /// The achievable covariance itself, each sample's lower triangle (see
+    /// [`MlEstimate::achievable_cov`]).
+    pub(crate) achievable_cov: Vec<f64>,
     /// The model's outputs at the smoothed states, `N × ny`.
     pub outputs: Vec<f64>,
     /// Their achievable σ, `sqrt(diag(G_k (P^s_k + J_k Cov(θ) J_kᵀ) G_kᵀ))`, `G_k = ∂g/∂x`:
@@ -402,6 +402,14 @@ pub struct NoiseEstimate<'a> {
 }
 
 impl MlEstimate {
+    /// Writes sample `k`'s achievable covariance (`nx × nx`, row-major) into `out`: the σ of a
+    /// quantity derived from several states, such as a quaternion's rotation angle. Stored as
+    /// its triangle, which for ten states and 53 000 samples is 24 MB instead of 43 MB.
+    pub fn achievable_cov(&self, k: usize, out: &mut [f64]) {
+        let size = linalg::triangle_len(self.nx);
+        linalg::unpack_symmetric(&self.achievable_cov[k * size..(k + 1) * size], self.nx, out);
+    }
+
     /// The estimate of θ entry `name`.
     pub fn get(&self, name: &str) -> Option<f64> {
         self.names

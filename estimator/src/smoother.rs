@@ -159,6 +159,11 @@ struct Scratch {
     t1: Vec<f64>,
     t2: Vec<f64>,
     dx: Vec<f64>,
+    smoother_gain: Vec<f64>,
+    /// A sample's predicted, filtered and smoothed covariances, whole.
+    pp: Vec<f64>,
+    pf: Vec<f64>,
+    ps: Vec<f64>,
 }
 
 impl Scratch {
@@ -178,6 +183,10 @@ impl Scratch {
             (&mut self.a, nx * nx),
             (&mut self.t1, nx * nx.max(ny)),
             (&mut self.t2, nx * nx.max(ny)),
+            (&mut self.smoother_gain, nx * nx),
+            (&mut self.pp, nx * nx),
+            (&mut self.pf, nx * nx),
+            (&mut self.ps, nx * nx),
             (&mut self.dx, nx),
         ] {
             v.resize(len, 0.0);
@@ -268,13 +277,13 @@ fn forward<M: Model + ?Sized>(
     let nxx = nx * nx;
     let n = est.n;
     est.x_pred[..nx].copy_from_slice(pr.x0);
-    {
-        let p0 = &mut est.p_pred[..nxx];
-        p0.fill(0.0);
-        for i in 0..nx {
-            p0[i * nx + i] = pr.noise.p0_diag[i];
-        }
+    // The covariances of the sample at hand are kept whole in `ws`, the estimate stores them
+    // packed.
+    ws.pp.fill(0.0);
+    for i in 0..nx {
+        ws.pp[i * nx + i] = pr.noise.p0_diag[i];
     }
+    est.store_p_predicted(0, &ws.pp);
     for k in 0..n {
         let t = pr.t[k];
         let (rows, squares, gain_rows) = (
@@ -284,7 +293,7 @@ fn forward<M: Model + ?Sized>(
         );
         let uk = &pr.u[k * nu..(k + 1) * nu];
         let xp = &est.x_pred[k * nx..(k + 1) * nx];
-        let pp = &est.p_pred[k * nxx..(k + 1) * nxx];
+        let pp = &ws.pp;
         let at = Point {
             x: xp,
             u: uk,
@@ -304,7 +313,7 @@ fn forward<M: Model + ?Sized>(
         let m = mask.count_ones() as usize;
         let class = pr.noise.class_of(k);
         let xf = &mut est.x_filt[k * nx..(k + 1) * nx];
-        let pf = &mut est.p_filt[k * nxx..(k + 1) * nxx];
+        let pf = &mut ws.pf;
         if m == 0 {
             xf.copy_from_slice(xp);
             pf.copy_from_slice(pp);
@@ -378,6 +387,7 @@ fn forward<M: Model + ?Sized>(
             linalg::solve_lower(ls, m, white);
             est.nll[k] = 0.5 * (white.iter().map(|v| v * v).sum::<f64>() + logdet);
         }
+        est.store_p_filtered(k, &ws.pf);
         if k + 1 == n {
             break;
         }
@@ -403,9 +413,8 @@ fn forward<M: Model + ?Sized>(
             gamma[i * nu..(i + 1) * nu].copy_from_slice(&row[nx..]);
         }
         // P_{k+1|k} = Φ P Φᵀ + Γ diag(σ_u²) Γᵀ
-        let pf = &est.p_filt[k * nxx..(k + 1) * nxx];
-        let pn = &mut est.p_pred[(k + 1) * nxx..(k + 2) * nxx];
-        linalg::mul(phi, pf, &mut ws.t1[..nxx], nx, nx, nx);
+        let pn = &mut ws.pp;
+        linalg::mul(phi, &ws.pf, &mut ws.t1[..nxx], nx, nx, nx);
         linalg::mul_bt(&ws.t1[..nxx], phi, pn, nx, nx, nx);
         pr.noise.interval_input_var(&ws.var_u, k, &mut ws.var_k);
         linalg::mul_adat(gamma, &ws.var_k, &mut ws.t2[..nxx], nx, nu);
@@ -426,6 +435,7 @@ fn forward<M: Model + ?Sized>(
                 t: pr.t[k + 1],
             })?;
         }
+        est.store_p_predicted(k + 1, &ws.pp);
     }
     Ok(())
 }
@@ -462,21 +472,19 @@ fn backward<M: Model + ?Sized>(
     let n = est.n;
     let last = n - 1;
     est.x_smooth[last * nx..].copy_from_slice(&est.x_filt[last * nx..]);
-    est.p_smooth[last * nxx..].copy_from_slice(&est.p_filt[last * nxx..]);
+    // `ws.ps` holds P^s_{k+1} whole, the estimate stores it packed.
+    est.p_filtered(last, &mut ws.ps);
+    est.store_p_smoothed(last, &ws.ps);
     for k in (0..n).rev() {
         let t = pr.t[k];
         if k < last {
             // Cholesky factor of P_{k+1|k}, which the forward pass found positive definite.
             let lp = &mut ws.chol_p[..nxx];
             est.p_predicted_cholesky(k + 1, lp);
-            // P_{k+1|k} K^sᵀ = Φ P_{k|k}
-            let pf = &est.p_filt[k * nxx..(k + 1) * nxx];
-            let phi = &est.phi[k * nxx..(k + 1) * nxx];
-            let x = &mut ws.t1[..nxx];
-            linalg::mul(phi, pf, x, nx, nx, nx);
-            linalg::chol_solve(lp, nx, x, nx);
-            let ks = &mut est.smoother_gain[k * nxx..(k + 1) * nxx];
-            linalg::transpose(x, ks, nx, nx);
+            let ks = &mut ws.smoother_gain[..nxx];
+            est.smoother_gain_into(k, lp, &mut ws.t1[..nxx], ks);
+            let pf = &mut ws.pf;
+            est.p_filtered(k, pf);
             let (xs_head, xs_tail) = est.x_smooth.split_at_mut((k + 1) * nx);
             let xp_next = &est.x_pred[(k + 1) * nx..(k + 2) * nx];
             for ((d, a), b) in ws.dx.iter_mut().zip(&xs_tail[..nx]).zip(xp_next) {
@@ -489,23 +497,21 @@ fn backward<M: Model + ?Sized>(
                     + row.iter().zip(&ws.dx).map(|(a, b)| a * b).sum::<f64>();
             }
             // P^s_k = P_{k|k} + K^s (P^s_{k+1} − P_{k+1|k}) K^sᵀ
-            let (ps_head, ps_tail) = est.p_smooth.split_at_mut((k + 1) * nxx);
+            let pp = &mut ws.pp;
+            est.p_predicted(k + 1, pp);
             let dp = &mut ws.t2[..nxx];
-            for ((d, a), b) in dp
-                .iter_mut()
-                .zip(&ps_tail[..nxx])
-                .zip(&est.p_pred[(k + 1) * nxx..(k + 2) * nxx])
-            {
+            for ((d, a), b) in dp.iter_mut().zip(&ws.ps).zip(pp.iter()) {
                 *d = a - b;
             }
             let tmp = &mut ws.a;
             linalg::mul(ks, dp, tmp, nx, nx, nx);
-            let ps = &mut ps_head[k * nxx..];
+            let ps = &mut ws.ps;
             linalg::mul_bt(tmp, ks, ps, nx, nx, nx);
-            for (p, f) in ps.iter_mut().zip(pf) {
+            for (p, f) in ps.iter_mut().zip(pf.iter()) {
                 *p += f;
             }
             linalg::symmetrize(ps, nx);
+            est.store_p_smoothed(k, ps);
         }
         let at = Point {
             x: &est.x_smooth[k * nx..(k + 1) * nx],

@@ -260,6 +260,7 @@ pub fn rotation_stds(
         .collect();
     let mut u = vec![0.0; model.nu()];
     let mut dgdx = vec![0.0; model.ny() * nx];
+    let mut cov = vec![0.0; nx * nx];
     let mut out = Vec::with_capacity(recorded.len());
     for (j, &k) in recorded.iter().enumerate() {
         for (slot, column) in u.iter_mut().zip(&columns) {
@@ -272,7 +273,7 @@ pub fn rotation_stds(
             c: &c,
         };
         model.dgdx(&at, &mut dgdx);
-        let cov = &r.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
+        r.achievable_cov(k, &mut cov);
         let g = |a: usize, s: usize| dgdx[angles[a] * nx + s];
         let euler_cov: [[f64; 3]; 3] = std::array::from_fn(|a| {
             std::array::from_fn(|b| {

@@ -254,7 +254,7 @@ pub(super) fn dead_reckoned_guess<M: Model + ?Sized>(
     let mut normal = [[0.0f64; 3]; 3];
     let mut rhs = [[0.0f64; 2]; 3];
     let (mut g, mut dgdx) = (vec![0.0; ny], vec![0.0; ny * nx]);
-    let mut hp = vec![0.0; nx];
+    let (mut hp, mut ps) = (vec![0.0; nx], vec![0.0; nx * nx]);
     for k in 0..setup.time.len() {
         let Some(v) = reading(sensor, &setup.measurements, k) else {
             continue;
@@ -267,7 +267,7 @@ pub(super) fn dead_reckoned_guess<M: Model + ?Sized>(
         };
         model.g(&at, &mut g);
         model.dgdx(&at, &mut dgdx);
-        let ps = est.p_smoothed(k);
+        est.p_smoothed(k, &mut ps);
         let class = noise.class_of(k);
         for a in 0..3 {
             let i = sensor.outputs[a];

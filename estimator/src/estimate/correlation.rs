@@ -39,7 +39,7 @@ use telemark_models::Model;
 use super::objective::MlObjective;
 use super::{EstimateError, Setup, covariance_or_zero};
 use crate::lm::CramerRaoSettings;
-use crate::smoother::linalg::cholesky;
+use crate::smoother::linalg;
 
 /// At most this many rounds of κ from the innovations of the smoother with the variances κ
 /// times larger (see the module docs).
@@ -67,7 +67,7 @@ pub struct ErrorCorrelation {
 
 /// What the correction of the fit at `theta` on `setup` (whose objective `obj` is) found, the
 /// parameters' covariance for the states' spread, and the readings' share to add to each
-/// sample's covariance (`N × nx × nx`, empty if none).
+/// sample's covariance (each sample's lower triangle, empty if none).
 ///
 /// The smoother's error is linear in the noise it was given, with its gains fixed; so with
 /// the readings of noise parameter `a` carrying `κ_a` times the variance it assumed, its error
@@ -115,20 +115,22 @@ pub(super) fn corrected<M: Model + ?Sized>(
         let step = VARIANCE_STEP / largest;
         let factors =
             |sign: f64| -> Vec<f64> { excess.iter().map(|v| 1.0 + sign * step * v).collect() };
-        let plus = obj.smoothed_covariances(&scaled(setup, theta, &factors(1.0)))?;
+        // The difference is taken in the first run's buffer: two arrays of `N` triangles, not three.
+        let mut share = obj.smoothed_covariances(&scaled(setup, theta, &factors(1.0)))?;
         let minus = obj.smoothed_covariances(&scaled(setup, theta, &factors(-1.0)))?;
+        for (p, m) in share.iter_mut().zip(&minus) {
+            *p = (*p - m) / (2.0 * step);
+        }
+        drop(minus);
         let nx = setup.nx;
-        let mut share: Vec<f64> = plus
-            .iter()
-            .zip(&minus)
-            .map(|(p, m)| (p - m) / (2.0 * step))
-            .collect();
-        let mut scratch = vec![0.0; nx * nx];
-        for block in share.chunks_exact_mut(nx * nx) {
+        let (mut whole, mut scratch) = (vec![0.0; nx * nx], vec![0.0; nx * nx]);
+        for block in share.chunks_exact_mut(linalg::triangle_len(nx)) {
+            linalg::unpack_symmetric(block, nx, &mut whole);
             // Positive definite (nearly every sample): nothing to clip, no decomposition.
-            scratch.copy_from_slice(block);
-            if cholesky(&mut scratch, nx).is_none() {
-                positive_part(block, nx);
+            scratch.copy_from_slice(&whole);
+            if linalg::cholesky(&mut scratch, nx).is_none() {
+                positive_part(&mut whole, nx);
+                linalg::pack_lower(&whole, nx, block);
             }
         }
         share

@@ -512,7 +512,7 @@ fn final_pass<M: Model + ?Sized>(
                     covariance_or_zero(cramer_rao.as_ref().ok(), fit.theta.len())
                 });
                 FinalPass {
-                    trajectory: obj.trajectory_adding(&fit.theta, &cov, &share)?,
+                    trajectory: obj.trajectory_adding(&fit.theta, &cov, share)?,
                     cramer_rao,
                     derivatives: None,
                 }
@@ -522,7 +522,7 @@ fn final_pass<M: Model + ?Sized>(
                 &gated.bounds,
                 &settings.cramer_rao,
                 spread_cov,
-                &share,
+                share,
             )?,
         };
         drop(obj);

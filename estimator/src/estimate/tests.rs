@@ -1061,7 +1061,7 @@ fn bounds_and_trajectory_in_one_pass_equal_them_in_two() {
     let two = limit_at(&SkiEuler, &setup, &theta, &settings).expect("regular information");
     let mut obj = MlObjective::new(&SkiEuler, &setup, CostMode::Pem, Sensitivities::Analytic);
     let pass = obj
-        .bounds_and_trajectory(&theta, &setup.bounds, &settings, None, &[])
+        .bounds_and_trajectory(&theta, &setup.bounds, &settings, None, Vec::new())
         .expect("the smoother runs");
     let (cr, one) = (pass.cramer_rao, pass.trajectory);
     let cr = cr.expect("regular information");

@@ -10,7 +10,11 @@ use super::linalg;
 /// index (see [`Estimate::observed`]); each accessor returns exactly the `m_k`-sized block, and
 /// they are stored packed (a model of many outputs measures few of them at most samples: ten
 /// states and twelve outputs would otherwise take a fifth of the memory for unused slots).
-/// Interval quantities (`Φ_k`, `Γ_k`, `K^s_k`) exist for `k < N - 1`.
+/// The covariances `P_{k|k-1}`, `P_{k|k}` and `P^s_k`, symmetric to the last bit (every pass
+/// symmetrises them), are stored as their lower triangles and written out whole by their
+/// accessors: 55 % of the numbers for ten states, 71 MB instead of 129 MB for 53 000 samples.
+/// Interval quantities (`Φ_k`, `Γ_k`) exist for `k < N - 1`. The RTS gain `K^s_k` is not
+/// stored ([`Estimate::smoother_gain_into`]): only the final pass's sensitivities read it again.
 #[derive(Debug, Clone, Default)]
 pub struct Estimate {
     pub(super) n: usize,
@@ -33,7 +37,6 @@ pub struct Estimate {
     pub(super) p_smooth: Vec<f64>,
     pub(super) phi: Vec<f64>,
     pub(super) gamma: Vec<f64>,
-    pub(super) smoother_gain: Vec<f64>,
     pub(super) innovation: Vec<f64>,
     pub(super) innovation_cov: Vec<f64>,
     pub(super) gain: Vec<f64>,
@@ -76,9 +79,32 @@ impl Estimate {
         block(&self.x_pred, k, self.nx)
     }
 
-    /// `P_{k|k-1}`, `nx × nx`.
-    pub fn p_predicted(&self, k: usize) -> &[f64] {
-        block(&self.p_pred, k, self.nx * self.nx)
+    /// Writes `P_{k|k-1}` (`nx × nx`) into `out`.
+    pub fn p_predicted(&self, k: usize, out: &mut [f64]) {
+        self.unpack(&self.p_pred, k, out);
+    }
+
+    fn unpack(&self, packed: &[f64], k: usize, out: &mut [f64]) {
+        let nx = self.nx;
+        linalg::unpack_symmetric(block(packed, k, linalg::triangle_len(nx)), nx, out);
+    }
+
+    fn pack(packed: &mut [f64], nx: usize, k: usize, full: &[f64]) {
+        let size = linalg::triangle_len(nx);
+        linalg::pack_lower(full, nx, &mut packed[k * size..(k + 1) * size]);
+    }
+
+    /// Stores `P_{k|k-1}`, `P_{k|k}` or `P^s_k` from the whole symmetric `full`.
+    pub(super) fn store_p_predicted(&mut self, k: usize, full: &[f64]) {
+        Self::pack(&mut self.p_pred, self.nx, k, full);
+    }
+
+    pub(super) fn store_p_filtered(&mut self, k: usize, full: &[f64]) {
+        Self::pack(&mut self.p_filt, self.nx, k, full);
+    }
+
+    pub(super) fn store_p_smoothed(&mut self, k: usize, full: &[f64]) {
+        Self::pack(&mut self.p_smooth, self.nx, k, full);
     }
 
     /// `x_{k|k}`, `nx`.
@@ -91,14 +117,14 @@ impl Estimate {
     /// `nx²` numbers per sample, and gives the forward pass's factor exactly (the same
     /// operations on the same matrix).
     pub(crate) fn p_predicted_cholesky(&self, k: usize, out: &mut [f64]) {
-        out.copy_from_slice(self.p_predicted(k));
+        self.p_predicted(k, out);
         linalg::cholesky(out, self.nx)
             .expect("the forward pass factored every predicted covariance");
     }
 
-    /// `P_{k|k}`, `nx × nx`.
-    pub fn p_filtered(&self, k: usize) -> &[f64] {
-        block(&self.p_filt, k, self.nx * self.nx)
+    /// Writes `P_{k|k}` (`nx × nx`) into `out`.
+    pub fn p_filtered(&self, k: usize, out: &mut [f64]) {
+        self.unpack(&self.p_filt, k, out);
     }
 
     /// Smoothed state `x^s_k`, `nx`.
@@ -107,10 +133,16 @@ impl Estimate {
         block(&self.x_smooth, k, self.nx)
     }
 
-    /// Smoothed covariance `P^s_k`, `nx × nx`.
-    pub fn p_smoothed(&self, k: usize) -> &[f64] {
+    /// Writes the smoothed covariance `P^s_k` (`nx × nx`) into `out`.
+    pub fn p_smoothed(&self, k: usize, out: &mut [f64]) {
         self.check_smoothed();
-        block(&self.p_smooth, k, self.nx * self.nx)
+        self.unpack(&self.p_smooth, k, out);
+    }
+
+    /// `P^s_k` as stored, its lower triangle row by row ([`linalg::pack_lower`]).
+    pub(crate) fn p_smoothed_packed(&self, k: usize) -> &[f64] {
+        self.check_smoothed();
+        block(&self.p_smooth, k, linalg::triangle_len(self.nx))
     }
 
     /// Whether the RTS pass ran ([`Smoother::filter`] runs without it).
@@ -136,10 +168,23 @@ impl Estimate {
         block(&self.gamma, k, self.nx * self.nu)
     }
 
-    /// RTS gain `K^s_k = P_{k|k} Φ_kᵀ P_{k+1|k}⁻¹`, `nx × nx`, `k < N - 1`.
-    pub fn smoother_gain(&self, k: usize) -> &[f64] {
-        self.check_smoothed();
-        block(&self.smoother_gain, k, self.nx * self.nx)
+    /// Writes the RTS gain `K^s_k = P_{k|k} Φ_kᵀ P_{k+1|k}⁻¹` (`nx × nx`, `k < N - 1`) into
+    /// `out`, from `chol`, the factor [`Self::p_predicted_cholesky`] of `P_{k+1|k}`, with
+    /// `work` (`nx × nx`) as scratch. Recomputed rather than stored: `2 nx³` operations against
+    /// `nx²` numbers a sample (43 MB for ten states and 53 000 samples), and the same
+    /// operations as the RTS pass's, so the same gain to the last bit.
+    pub(crate) fn smoother_gain_into(
+        &self,
+        k: usize,
+        chol: &[f64],
+        work: &mut [f64],
+        out: &mut [f64],
+    ) {
+        let nx = self.nx;
+        self.p_filtered(k, out);
+        linalg::mul(self.phi(k), out, work, nx, nx, nx);
+        linalg::chol_solve(chol, nx, work, nx);
+        linalg::transpose(work, out, nx, nx);
     }
 
     /// Innovation `ν_k = z_k − g(x_{k|k-1})` on the observed outputs (angles wrapped), `m_k`.
@@ -215,16 +260,16 @@ impl Estimate {
         }
         self.rows_before.push(rows);
         self.squares_before.push(squares);
+        let triangles = n * linalg::triangle_len(nx);
         for (v, len) in [
             (&mut self.x_pred, n * nx),
-            (&mut self.p_pred, n * nx * nx),
+            (&mut self.p_pred, triangles),
             (&mut self.x_filt, n * nx),
-            (&mut self.p_filt, n * nx * nx),
+            (&mut self.p_filt, triangles),
             (&mut self.x_smooth, n * nx),
-            (&mut self.p_smooth, n * nx * nx),
+            (&mut self.p_smooth, triangles),
             (&mut self.phi, ni * nx * nx),
             (&mut self.gamma, ni * nx * nu),
-            (&mut self.smoother_gain, ni * nx * nx),
             (&mut self.innovation, rows),
             (&mut self.innovation_cov, squares),
             (&mut self.gain, nx * rows),

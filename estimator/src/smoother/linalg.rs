@@ -201,6 +201,33 @@ pub(crate) fn transpose(a: &[f64], b: &mut [f64], m: usize, n: usize) {
     }
 }
 
+/// Entries of the lower triangle of an `n × n` matrix, diagonal included.
+pub(crate) fn triangle_len(n: usize) -> usize {
+    n * (n + 1) / 2
+}
+
+/// Writes the lower triangle of the `n × n` matrix `a` row by row into `packed`
+/// ([`triangle_len`] entries).
+pub(crate) fn pack_lower(a: &[f64], n: usize, packed: &mut [f64]) {
+    let mut at = 0;
+    for i in 0..n {
+        packed[at..at + i + 1].copy_from_slice(&a[i * n..i * n + i + 1]);
+        at += i + 1;
+    }
+}
+
+/// The symmetric `n × n` matrix whose lower triangle [`pack_lower`] packed, written into `a`.
+pub(crate) fn unpack_symmetric(packed: &[f64], n: usize, a: &mut [f64]) {
+    let mut at = 0;
+    for i in 0..n {
+        for j in 0..=i {
+            a[i * n + j] = packed[at];
+            a[j * n + i] = packed[at];
+            at += 1;
+        }
+    }
+}
+
 /// Replaces the `n × n` matrix by `(a + aᵀ) / 2`.
 pub(crate) fn symmetrize(a: &mut [f64], n: usize) {
     for i in 0..n {
@@ -315,6 +342,25 @@ mod tests {
         }
         let mut not_pd = [1.0, 2.0, 2.0, 1.0];
         assert!(cholesky(&mut not_pd, 2).is_none());
+    }
+
+    /// A symmetrised matrix comes back from its packed lower triangle bit for bit, and the
+    /// triangle is all that is stored.
+    #[test]
+    fn a_symmetric_matrix_survives_packing() {
+        for n in 1..=10 {
+            let mut a: Vec<f64> = (0..n * n).map(|i| (i as f64 * 0.7).sin() / 3.0).collect();
+            symmetrize(&mut a, n);
+            let mut packed = vec![f64::NAN; triangle_len(n) + 1];
+            pack_lower(&a, n, &mut packed);
+            assert!(
+                packed[triangle_len(n)].is_nan(),
+                "n = {n}: wrote past the triangle"
+            );
+            let mut back = vec![f64::NAN; n * n];
+            unpack_symmetric(&packed[..triangle_len(n)], n, &mut back);
+            assert_eq!(back, a, "n = {n}");
+        }
     }
 
     /// Against the textbook triple loop, in the order the kernels keep (terms in increasing

@@ -124,6 +124,11 @@ pub(crate) struct Tangent {
     white: Vec<f64>,
     /// Cholesky factor of a predicted covariance.
     chol_p: Vec<f64>,
+    /// A predicted or filtered covariance, whole (the estimate stores it packed).
+    p_whole: Vec<f64>,
+    /// The RTS gain `K^s_k` ([`Estimate::smoother_gain_into`]) and its scratch.
+    smoother_gain: Vec<f64>,
+    gain_work: Vec<f64>,
     dsw: Vec<f64>,
     xks: Vec<f64>,
     a: Vec<f64>,
@@ -297,6 +302,9 @@ impl Tangent {
             (&mut self.ds, ny * ny * nt),
             (&mut self.white, ny.max(nx)),
             (&mut self.chol_p, nx * nx),
+            (&mut self.p_whole, nx * nx),
+            (&mut self.smoother_gain, nx * nx),
+            (&mut self.gain_work, nx * nx),
             (&mut self.dsw, ny * nt),
             (&mut self.xks, nx * nx * nt),
             (&mut self.a, nx * nx),
@@ -436,7 +444,8 @@ impl Tangent {
         }
         let rows = &self.rows[..m];
         let h = &self.h[..m * nx];
-        let p = est.p_predicted(k);
+        est.p_predicted(k, &mut self.p_whole);
+        let p = &self.p_whole;
         let gain = est.gain(k);
         let nu_k = est.innovation(k);
         // Dν = −(H Dx + G_p E_p)
@@ -613,8 +622,15 @@ impl Tangent {
             self.dxs_k
                 .copy_from_slice(&self.stored[k * blk..(k + 1) * blk]);
             if k + 1 < n {
+                est.p_predicted_cholesky(k + 1, &mut self.chol_p);
+                est.smoother_gain_into(
+                    k,
+                    &self.chol_p,
+                    &mut self.gain_work,
+                    &mut self.smoother_gain,
+                );
                 mul_add(
-                    est.smoother_gain(k),
+                    &self.smoother_gain,
                     &self.dxs_next,
                     &mut self.dxs_k,
                     nx,

@@ -7,7 +7,7 @@ use telemark_models::{Model, Point};
 use super::*;
 use crate::estimate::NoiseTarget;
 use crate::lm::{Bounds, CramerRao, CramerRaoError, CramerRaoSettings};
-use crate::smoother::Noise;
+use crate::smoother::{Noise, linalg};
 
 impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// Per class (`class_of[k]` below `classes`): `(Σ_k ν_kᵀ S_k⁻¹ ν_k, Σ_k m_k)` at θ over the
@@ -182,6 +182,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         let mut s = vec![0.0; ny * ny];
         let mut w = vec![0.0; ny];
         let mut hp = vec![0.0; ny * nx];
+        let mut p = vec![0.0; nx * nx];
         let mut out = Vec::with_capacity(est.len());
         for k in 0..est.len() {
             let rows: Vec<usize> = observed(z.mask(k) & outputs).collect();
@@ -197,7 +198,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
                 c: &setup.constants,
             };
             model.dgdx(&at, &mut dgdx);
-            let p = est.p_predicted(k);
+            est.p_predicted(k, &mut p);
             let class = noise.class_of(k);
             for (a, &i) in rows.iter().enumerate() {
                 let hi = &dgdx[i * nx..(i + 1) * nx];
@@ -270,21 +271,20 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
     /// Smoothed states, their σ and the achievable σ (`P^s_k + J_k C J_kᵀ`) at θ, `N × nx` each,
     /// for the parameters' covariance `cov`.
     pub fn trajectory(&mut self, theta: &[f64], cov: &[f64]) -> Result<Trajectory, EstimateError> {
-        self.trajectory_adding(theta, cov, &[])
+        self.trajectory_adding(theta, cov, Vec::new())
     }
 
-    /// [`Self::trajectory`] with `added` (`N × nx × nx`, or empty) added to every sample's
+    /// [`Self::trajectory`] with `added` (each sample's lower triangle, or empty) added to every sample's
     /// achievable covariance: a share of `P^s_k` that this θ's noise does not describe (see
     /// [`super::super::correlation`]).
     pub fn trajectory_adding(
         &mut self,
         theta: &[f64],
         cov: &[f64],
-        added: &[f64],
+        added: Vec<f64>,
     ) -> Result<Trajectory, EstimateError> {
-        let mut spread = Spread::new(&self.ctx, cov.to_vec());
+        let mut spread = Spread::new(&self.ctx, cov.to_vec(), added);
         let have_sens = self.visit_sensitivities(theta, true, &mut spread).is_ok();
-        add_to(&mut spread.extra, added);
         self.assemble(theta, spread.extra, have_sens)
     }
 
@@ -304,11 +304,11 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         }
     }
 
-    /// `P^s_k` of every sample at θ, `N × nx × nx`.
+    /// `P^s_k` of every sample at θ, each its lower triangle ([`linalg::pack_lower`]).
     pub fn smoothed_covariances(&mut self, theta: &[f64]) -> Result<Vec<f64>, EstimateError> {
         let est = self.smoothed_at(theta)?;
         Ok((0..est.len())
-            .flat_map(|k| est.p_smoothed(k).iter().copied())
+            .flat_map(|k| est.p_smoothed_packed(k).iter().copied())
             .collect())
     }
 
@@ -323,7 +323,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         bounds: &Bounds,
         settings: &CramerRaoSettings,
         cov: Option<Vec<f64>>,
-        added: &[f64],
+        added: Vec<f64>,
     ) -> Result<FinalPass, EstimateError> {
         let mut then = BoundsThenSpread {
             theta,
@@ -331,11 +331,10 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             settings,
             cramer_rao: None,
             spread_cov: cov,
-            spread: Spread::new(&self.ctx, Vec::new()),
+            spread: Spread::new(&self.ctx, Vec::new(), added),
         };
         let derivatives = self.derivatives_pass(theta, Some(&mut then));
         let cramer_rao = then.cramer_rao.unwrap_or(Err(CramerRaoError::NonFinite));
-        add_to(&mut then.spread.extra, added);
         let trajectory = self.assemble(theta, then.spread.extra, derivatives.is_some())?;
         Ok(FinalPass {
             cramer_rao,
@@ -344,7 +343,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         })
     }
 
-    /// The trajectory at θ from `J C Jᵀ` of every sample (`extra`, `N × nx × nx`).
+    /// The trajectory at θ from `J C Jᵀ` of every sample (`extra`, lower triangles).
     fn assemble(
         &mut self,
         theta: &[f64],
@@ -356,7 +355,7 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         let model = self.ctx.model;
         let setup = self.ctx.setup;
         let est = self.smoothed_at(theta)?;
-        // J C Jᵀ becomes the achievable covariance in place (one N × nx × nx buffer, not two).
+        // J C Jᵀ becomes the achievable covariance in place (one buffer, not two).
         let mut t = Trajectory {
             states: vec![0.0; n * nx],
             state_std: vec![0.0; n * nx],
@@ -366,18 +365,20 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
             output_std: vec![0.0; n * ny],
         };
         let p = &theta[nx..nx + model.np()];
-        let mut sigma = vec![0.0; nx * nx];
+        let (mut sigma, mut ps) = (vec![0.0; nx * nx], vec![0.0; nx * nx]);
+        let triangle = linalg::triangle_len(nx);
         let mut dgdx = vec![0.0; ny * nx];
         for k in 0..n {
             t.states[k * nx..(k + 1) * nx].copy_from_slice(est.x_smoothed(k));
             t.outputs[k * ny..(k + 1) * ny].copy_from_slice(est.y_smoothed(k));
             // The achievable covariance P^s_k + J_k C J_kᵀ.
-            let ps = est.p_smoothed(k);
-            let cov_k = &mut t.achievable_cov[k * nx * nx..(k + 1) * nx * nx];
-            for ((v, c), p) in sigma.iter_mut().zip(cov_k.iter_mut()).zip(ps) {
-                *c = p + if have_sens { *c } else { f64::NAN };
-                *v = *c;
+            est.p_smoothed(k, &mut ps);
+            let cov_k = &mut t.achievable_cov[k * triangle..(k + 1) * triangle];
+            linalg::unpack_symmetric(cov_k, nx, &mut sigma);
+            for (v, p) in sigma.iter_mut().zip(&ps) {
+                *v = p + if have_sens { *v } else { f64::NAN };
             }
+            linalg::pack_lower(&sigma, nx, cov_k);
             for s in 0..nx {
                 t.state_std[k * nx + s] = ps[s * nx + s].max(0.0).sqrt();
                 t.achievable_std[k * nx + s] = sigma[s * nx + s].max(0.0).sqrt();
@@ -401,26 +402,34 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
     }
 }
 
-/// `diag(J_k C J_kᵀ)` of the smoothed states: the spread the parameters' covariance `C` adds.
+/// `J_k C J_kᵀ` of the smoothed states: the spread the parameters' covariance `C` adds.
 struct Spread {
     /// `C`, `nθ × nθ` (empty until known).
     cov: Vec<f64>,
     nt: usize,
     nx: usize,
-    /// `J_k C J_kᵀ`, `N × nx × nx`.
+    /// `J_k C J_kᵀ` plus what was added, each sample's lower triangle: summed into the added
+    /// share's own buffer, so that the final pass does not hold two (24 MB each for ten states
+    /// and 53 000 samples).
     extra: Vec<f64>,
     /// `C J_kᵀ` scratch, `nx × nt` (row `r` is `C` times row `r` of `J_k`).
     cj: Vec<f64>,
 }
 
 impl Spread {
-    fn new<M: Model + ?Sized>(ctx: &Context<M>, cov: Vec<f64>) -> Self {
+    /// The spread of `cov` to be summed onto `added` (lower triangles, or empty for none).
+    fn new<M: Model + ?Sized>(ctx: &Context<M>, cov: Vec<f64>, added: Vec<f64>) -> Self {
         let (nt, nx) = (ctx.n_theta(), ctx.setup.nx);
+        let extra = if added.is_empty() {
+            vec![0.0; ctx.n() * linalg::triangle_len(nx)]
+        } else {
+            added
+        };
         Self {
             cov,
             nt,
             nx,
-            extra: vec![0.0; ctx.n() * nx * nx],
+            extra,
             cj: vec![0.0; nx * nt],
         }
     }
@@ -437,20 +446,15 @@ impl Visit for Spread {
                 self.cj[r * nt + a] = (0..nt).map(|b| self.cov[a * nt + b] * j[b]).sum();
             }
         }
+        let mut at = k * linalg::triangle_len(nx);
         for s in 0..nx {
             let j = &dxs[s * nt..(s + 1) * nt];
-            for r in 0..nx {
+            for r in 0..=s {
                 let cj = &self.cj[r * nt..(r + 1) * nt];
-                self.extra[(k * nx + s) * nx + r] = j.iter().zip(cj).map(|(a, b)| a * b).sum();
+                self.extra[at] += j.iter().zip(cj).map(|(a, b)| a * b).sum::<f64>();
+                at += 1;
             }
         }
-    }
-}
-
-/// `extra += added`, both `N × nx × nx` (`added` empty: nothing).
-fn add_to(extra: &mut [f64], added: &[f64]) {
-    for (e, a) in extra.iter_mut().zip(added) {
-        *e += a;
     }
 }
 
@@ -503,7 +507,7 @@ pub(crate) struct Trajectory {
     pub state_std: Vec<f64>,
     /// From `P^s_k + J_k C J_kᵀ`.
     pub achievable_std: Vec<f64>,
-    /// `P^s_k + J_k C J_kᵀ` itself, `N × nx × nx`.
+    /// `P^s_k + J_k C J_kᵀ` itself, each sample's lower triangle.
     pub achievable_cov: Vec<f64>,
     /// `g(x^s_k)`, `N × ny`.
     pub outputs: Vec<f64>,

@@ -23,7 +23,8 @@ impl Tangent {
         self.nc = nc;
         let phi = est.phi(k);
         let gamma = est.gamma(k);
-        let pf = est.p_filtered(k);
+        est.p_filtered(k, &mut self.p_whole);
+        let pf = &self.p_whole;
         // P⁺ Φᵀ = (Φ P⁺)ᵀ
         mul(phi, pf, &mut self.ap, nx, nx, nx);
         let m = &mut self.proj[..(nx + nu) * nc];
@@ -237,7 +238,14 @@ impl Tangent {
     fn smoother_gain_tangent(&mut self, est: &Estimate, k: usize) {
         let (nx, nt) = (self.nx, self.nt);
         let phi = est.phi(k);
-        let ks = est.smoother_gain(k);
+        est.p_predicted_cholesky(k + 1, &mut self.chol_p);
+        est.smoother_gain_into(
+            k,
+            &self.chol_p,
+            &mut self.gain_work,
+            &mut self.smoother_gain,
+        );
+        let ks = &self.smoother_gain;
         let x = &mut self.xks;
         for i in 0..nx {
             let r = i * nx * nt..(i + 1) * nx * nt;
@@ -267,7 +275,6 @@ impl Tangent {
         {
             *e = s - p;
         }
-        est.p_predicted_cholesky(k + 1, &mut self.chol_p);
         linalg::chol_solve(&self.chol_p, nx, pe, 1);
         let c = &mut self.stored[k * nx * nt..(k + 1) * nx * nt];
         for i in 0..nx {
