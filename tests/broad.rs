@@ -3,8 +3,9 @@
 //! runs them, on the slow-rotation trial and the fast combined one (each takes half a minute to
 //! a minute), and trial 29, the magnet, with `imu_9d_nav` (three minutes).
 
+use std::os::unix::process::ExitStatusExt;
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::{Command, ExitStatus, Output, Stdio};
 
 fn telemark(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_telemark"))
@@ -17,13 +18,35 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
+/// Runs `telemark args` with its messages written to `log`: how it ended and its own peak
+/// resident memory in bytes (`ru_maxrss` of `wait4` on it alone, not of the other tests'
+/// processes).
+fn telemark_with_peak(args: &[&str], log: &Path) -> (ExitStatus, u64) {
+    let child = Command::new(env!("CARGO_BIN_EXE_telemark"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).expect("log file"))
+        .spawn()
+        .expect("the binary runs");
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    // SAFETY: `rusage` is plain data that `wait4` fills; `pid` is this process's own child,
+    // which nothing else waits for (`child` is dropped without waiting).
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let reaped = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    assert_eq!(reaped, pid, "wait4 on the estimate");
+    drop(child);
+    (ExitStatus::from_raw(status), usage.ru_maxrss as u64 * 1024)
+}
+
 /// `telemark estimate` (with `extra` arguments) and `telemark score` on `data/broad/<name>` as
-/// a user runs them (in `dir`): the output directory and its `score.json`.
+/// a user runs them (in `dir`): the output directory, its `score.json` and the estimate's peak
+/// resident memory in bytes.
 fn estimate_and_score(
     name: &str,
     dir: &Path,
     extra: &[&str],
-) -> (std::path::PathBuf, serde_json::Value) {
+) -> (std::path::PathBuf, serde_json::Value, u64) {
     let trial = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("data/broad")
         .join(name);
@@ -32,18 +55,23 @@ fn estimate_and_score(
         .into_iter()
         .chain(extra.iter().copied())
         .collect();
-    for args in [&estimate[..], &["score", s(&trial), s(&out)][..]] {
-        let run = telemark(args);
-        assert!(
-            run.status.success(),
-            "{}",
-            String::from_utf8_lossy(&run.stderr)
-        );
-    }
+    let log = dir.join("estimate.log");
+    let (status, peak) = telemark_with_peak(&estimate, &log);
+    assert!(
+        status.success(),
+        "{}",
+        std::fs::read_to_string(&log).unwrap_or_default()
+    );
+    let run = telemark(&["score", s(&trial), s(&out)]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let score =
         serde_json::from_str(&std::fs::read_to_string(out.join("score.json")).expect("score"))
             .expect("json");
-    (out, score)
+    (out, score, peak)
 }
 
 /// The bar on the reported σ: over the movement samples, RMS(total error / total σ)
@@ -56,10 +84,23 @@ fn assert_sigma_honest(score: &serde_json::Value) {
     );
 }
 
+/// The bar on memory: a 3-minute trial at 285.7 Hz estimated with a peak resident
+/// memory below 500 MB (decimal, the stricter reading).
+fn assert_below_memory_bar(peak: u64) {
+    assert!(
+        peak < 500_000_000,
+        "peak resident memory {:.0} MB",
+        peak as f64 * 1e-6
+    );
+}
+
 #[test]
 fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (out, score) = estimate_and_score("02_undisturbed_slow_rotation_B.csv.gz", dir.path(), &[]);
+    let (out, score, peak) =
+        estimate_and_score("02_undisturbed_slow_rotation_B.csv.gz", dir.path(), &[]);
+    // Measured 212 MB (imu_9d_nav's 492 MB on this trial, not tested here).
+    assert_below_memory_bar(peak);
     for f in [
         "attitude.csv",
         "orientation_std.csv",
@@ -105,7 +146,10 @@ fn the_slow_rotation_trial_is_estimated_and_scored_against_its_optical_truth() {
 #[test]
 fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (_, score) = estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path(), &[]);
+    let (_, score, peak) =
+        estimate_and_score("21_undisturbed_fast_combined.csv.gz", dir.path(), &[]);
+    // Measured 206 MB.
+    assert_below_memory_bar(peak);
     // Measured 1.82° total against VQF's 5.24°; RMS(error/σ) 1.23 (2.73 with κ from the
     // innovations alone, the magnetometer's along its reading left out, before the gyro's
     // samples were read as the mean before them).
@@ -120,7 +164,7 @@ fn the_fast_trial_is_within_the_bars_on_its_total_and_its_sigma() {
 #[test]
 fn the_magnet_trial_navigated_is_within_the_bars_on_its_total_and_its_sigma() {
     let dir = tempfile::tempdir().expect("temp dir");
-    let (out, score) = estimate_and_score(
+    let (out, score, peak) = estimate_and_score(
         "29_disturbed_stationary_magnet_B.csv.gz",
         dir.path(),
         &["--model", "imu_9d_nav"],
@@ -137,6 +181,9 @@ fn the_magnet_trial_navigated_is_within_the_bars_on_its_total_and_its_sigma() {
     );
     // RMS(error/σ) measured 1.58, the bar [0.5, 2].
     assert_sigma_honest(&score);
+    // Measured 477 MB (668 MB before stop 34 left the RTS gain unstored and the covariances
+    // packed).
+    assert_below_memory_bar(peak);
     let params: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("params.json")).expect("params"))
             .expect("json");
