@@ -546,7 +546,8 @@ fn smoother_rts_equals_batch_least_squares_on_linear_model() {
             worst_x = worst_x.max((est.x_smoothed(k)[i] - xs[k * nx + i]).abs());
             for j in 0..nx {
                 let batch = cov[(k * nx + i, k * nx + j)];
-                let rel = (p_smoothed(est, k)[i * nx + j] - batch).abs() / batch.abs().max(1e-3);
+                let rel = (whole(est, k, Estimate::p_smoothed)[i * nx + j] - batch).abs()
+                    / batch.abs().max(1e-3);
                 worst_p = worst_p.max(rel);
             }
         }
@@ -949,8 +950,14 @@ fn smoother_stores_consistent_per_sample_quantities() {
         assert_eq!(est.y_smoothed(k), &g);
         // Smoothing never increases the uncertainty.
         for i in 0..nx {
-            assert!(p_smoothed(est, k)[i * nx + i] <= p_filtered(est, k)[i * nx + i] + 1e-15);
-            assert!(p_filtered(est, k)[i * nx + i] <= p_predicted(est, k)[i * nx + i] + 1e-15);
+            assert!(
+                whole(est, k, Estimate::p_smoothed)[i * nx + i]
+                    <= whole(est, k, Estimate::p_filtered)[i * nx + i] + 1e-15
+            );
+            assert!(
+                whole(est, k, Estimate::p_filtered)[i * nx + i]
+                    <= whole(est, k, Estimate::p_predicted)[i * nx + i] + 1e-15
+            );
         }
         if k + 1 < n {
             let iv = Interval {
@@ -979,17 +986,17 @@ fn smoother_stores_consistent_per_sample_quantities() {
                 nu,
                 d.noise.input_std.iter().map(|s| s * s),
             ));
-            let pp = &phi * mat(&p_filtered(est, k), nx, nx) * phi.transpose()
+            let pp = &phi * mat(&whole(est, k, Estimate::p_filtered), nx, nx) * phi.transpose()
                 + &gamma * su * gamma.transpose();
-            let diff = max_abs(&(pp - mat(&p_predicted(est, k + 1), nx, nx)));
+            let diff = max_abs(&(pp - mat(&whole(est, k + 1, Estimate::p_predicted), nx, nx)));
             assert!(diff < 1e-14, "P_pred mismatch {diff}");
             // K^s P_{k+1|k} = P_{k|k} Φᵀ
             let mut chol = vec![0.0; nx * nx];
             est.p_predicted_cholesky(k + 1, &mut chol);
             let (mut work, mut ks) = (vec![0.0; nx * nx], vec![0.0; nx * nx]);
             est.smoother_gain_into(k, &chol, &mut work, &mut ks);
-            let lhs = mat(&ks, nx, nx) * mat(&p_predicted(est, k + 1), nx, nx);
-            let rhs = mat(&p_filtered(est, k), nx, nx) * phi.transpose();
+            let lhs = mat(&ks, nx, nx) * mat(&whole(est, k + 1, Estimate::p_predicted), nx, nx);
+            let rhs = mat(&whole(est, k, Estimate::p_filtered), nx, nx) * phi.transpose();
             assert!(max_abs(&(lhs - rhs)) < 1e-14);
         }
         if m > 0 {
@@ -1114,21 +1121,10 @@ fn rounding_jitter_restores_a_covariance_rounding_left_indefinite_and_nothing_el
     assert!(linalg::cholesky(&mut wrong, 4).is_none());
 }
 
-/// `P_{k|k-1}`, `P_{k|k}` or `P^s_k` of `est`, whole.
-fn p_predicted(est: &Estimate, k: usize) -> Vec<f64> {
+/// `P_{k|k-1}`, `P_{k|k}` or `P^s_k` of `est` (`read`: [`Estimate::p_predicted`] and the
+/// like), whole.
+fn whole(est: &Estimate, k: usize, read: fn(&Estimate, usize, &mut [f64])) -> Vec<f64> {
     let mut p = vec![0.0; est.dims().0.pow(2)];
-    est.p_predicted(k, &mut p);
-    p
-}
-
-fn p_filtered(est: &Estimate, k: usize) -> Vec<f64> {
-    let mut p = vec![0.0; est.dims().0.pow(2)];
-    est.p_filtered(k, &mut p);
-    p
-}
-
-fn p_smoothed(est: &Estimate, k: usize) -> Vec<f64> {
-    let mut p = vec![0.0; est.dims().0.pow(2)];
-    est.p_smoothed(k, &mut p);
+    read(est, k, &mut p);
     p
 }

@@ -12,7 +12,9 @@ use crate::smoother::{Estimate, Problem, SmootherError};
 /// copied and joined. Measured: a simulated camp of jumps (about 20 directions) runs no faster
 /// split; a BROAD trial with `imu_9d` (32 directions) 1.3× faster.
 pub(crate) const SPLIT_MIN_DIRECTIONS: usize = 24;
-/// Visits sent from a half to the merging thread at a time.
+/// Visits sent from a half to the merging thread at a time. At 256, the chunks in flight (up
+/// to six a half) held 24 MB of `imu_9d_nav`'s peak on a BROAD trial; at 64 the pass takes
+/// the same time.
 const CHUNK: usize = 64;
 
 /// Which [`TangentVisitor`] method a visit is for.
