@@ -115,7 +115,8 @@ pub(super) fn corrected<M: Model + ?Sized>(
         let step = VARIANCE_STEP / largest;
         let factors =
             |sign: f64| -> Vec<f64> { excess.iter().map(|v| 1.0 + sign * step * v).collect() };
-        // The difference is taken in the first run's buffer: two arrays of `N` triangles, not three.
+        // The difference is taken in the first run's buffer: two arrays of `N` triangles, not
+        // three.
         let mut share = obj.smoothed_covariances(&scaled(setup, theta, &factors(1.0)))?;
         let minus = obj.smoothed_covariances(&scaled(setup, theta, &factors(-1.0)))?;
         for (p, m) in share.iter_mut().zip(&minus) {

@@ -274,9 +274,9 @@ impl<M: Model + ?Sized> MlObjective<'_, M> {
         self.trajectory_adding(theta, cov, Vec::new())
     }
 
-    /// [`Self::trajectory`] with `added` (each sample's lower triangle, or empty) added to every sample's
-    /// achievable covariance: a share of `P^s_k` that this θ's noise does not describe (see
-    /// [`super::super::correlation`]).
+    /// [`Self::trajectory`] with `added` (each sample's lower triangle, or empty) added to every
+    /// sample's achievable covariance: a share of `P^s_k` that this θ's noise does not describe
+    /// (see [`super::super::correlation`]).
     pub fn trajectory_adding(
         &mut self,
         theta: &[f64],
